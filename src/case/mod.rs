@@ -1,0 +1,362 @@
+//! Typed case files.
+//!
+//! A case is a TOML file read with serde into the structs below. Every struct denies unknown keys and
+//! every field has a documented SI default, so a short case file states only what differs from the
+//! defaults. [`Case::validate`] checks ranges before any work starts; its errors name the key, the
+//! value and the allowed range.
+//!
+//! Units: SI throughout (m, kg, s, Pa). Angles are given in degrees only here, in fields named `*_deg`,
+//! and converted once by the accessors.
+
+mod validate;
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+pub use validate::{mean_sphere_volume, CaseError, MAX_RANDOM_PLACEMENT_FRACTION};
+
+/// A whole case file.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Case {
+    /// Name, seed and run length.
+    pub run: RunSection,
+    /// Grain population and grain material.
+    pub grains: GrainSection,
+    /// The box: its initial extent and its six walls.
+    #[serde(rename = "box")]
+    pub box_: BoxSection,
+    /// DEM controls: time step, neighbour list, damping, gravity.
+    pub dem: DemSection,
+    /// What the run does.
+    pub protocol: ProtocolSection,
+    /// What the run writes.
+    pub output: OutputSection,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSection {
+    /// Case name, used in file names and logs.
+    pub name: String,
+    /// Seed of every random draw (placement, initial velocities); same seed, same run.
+    pub seed: u64,
+    /// Hard cap on DEM steps; the run stops there even if the protocol has not finished.
+    pub max_steps: u64,
+    /// Optional cap on simulated time [s].
+    pub end_time: Option<f64>,
+}
+
+impl Default for RunSection {
+    fn default() -> Self {
+        Self { name: "case".into(), seed: 1, max_steps: 2_000_000, end_time: None }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GrainSection {
+    /// Number of grains (ignored when the initial state is read from a file).
+    pub count: usize,
+    /// Mean grain diameter [m]. Default: the paper's dry SAP bead, 460 um.
+    pub diameter: f64,
+    /// Relative half-width of a uniform diameter distribution, 0 = monodisperse [-].
+    pub diameter_spread: f64,
+    /// Grain density [kg/m^3]. Default: dry SAP, 1000 kg/m^3 (paper, Sect. 3.1).
+    pub density: f64,
+    /// Young's modulus [Pa]. Default: 10 kPa (paper, Sect. 3.1).
+    pub young_modulus: f64,
+    /// Poisson ratio [-], in (0, 0.5). Default 0.3: the paper does not give one; 0.3 is a common
+    /// choice for DEM of soft polymer beads and only enters through G and E*.
+    pub poisson_ratio: f64,
+    /// Interparticle friction angle [deg], in [0, 90). Default 5.5 deg (paper, after Lorenz 1997).
+    pub friction_deg: f64,
+}
+
+impl Default for GrainSection {
+    fn default() -> Self {
+        Self {
+            count: 3000,
+            diameter: 460e-6,
+            diameter_spread: 0.0,
+            density: 1000.0,
+            young_modulus: 10e3,
+            poisson_ratio: 0.3,
+            friction_deg: 5.5,
+        }
+    }
+}
+
+/// How one wall behaves.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "mode", rename_all = "snake_case", deny_unknown_fields)]
+pub enum WallSpec {
+    /// The wall stays where it is.
+    Fixed,
+    /// The wall moves to hold a target normal stress on itself.
+    Servo {
+        /// Target normal stress, compressive positive [Pa].
+        stress: f64,
+    },
+    /// The wall moves under the grains' push, an applied load and gravity, as a rigid plate.
+    Free {
+        /// Mass of the plate [kg].
+        mass: f64,
+        /// Applied load pushing the wall into the box [N].
+        load: f64,
+    },
+    /// No wall on this side.
+    Open,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WallSet {
+    pub x_min: WallSpec,
+    pub x_max: WallSpec,
+    pub y_min: WallSpec,
+    pub y_max: WallSpec,
+    pub z_min: WallSpec,
+    pub z_max: WallSpec,
+}
+
+impl Default for WallSet {
+    fn default() -> Self {
+        Self {
+            x_min: WallSpec::Fixed,
+            x_max: WallSpec::Fixed,
+            y_min: WallSpec::Fixed,
+            y_max: WallSpec::Fixed,
+            z_min: WallSpec::Fixed,
+            z_max: WallSpec::Fixed,
+        }
+    }
+}
+
+impl WallSet {
+    /// The six specs in wall order x_min, x_max, y_min, y_max, z_min, z_max.
+    pub fn as_array(&self) -> [WallSpec; 6] {
+        [self.x_min, self.x_max, self.y_min, self.y_max, self.z_min, self.z_max]
+    }
+    /// Case-file key of wall `k` (same order as [`WallSet::as_array`]).
+    pub fn key(k: usize) -> &'static str {
+        ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"][k]
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoxSection {
+    /// Lower corner of the initial box [m].
+    pub origin: [f64; 3],
+    /// Initial edge lengths [m]. Default: the paper's 10 mm cube.
+    pub size: [f64; 3],
+    /// Young's modulus of the walls [Pa]; absent = same as the grains.
+    pub wall_young_modulus: Option<f64>,
+    /// Poisson ratio of the walls [-]; absent = same as the grains.
+    pub wall_poisson_ratio: Option<f64>,
+    /// Grain-wall friction angle [deg]; absent = same as grain-grain.
+    pub wall_friction_deg: Option<f64>,
+    /// The six walls.
+    pub walls: WallSet,
+}
+
+impl Default for BoxSection {
+    fn default() -> Self {
+        Self {
+            origin: [0.0; 3],
+            size: [0.01; 3],
+            wall_young_modulus: None,
+            wall_poisson_ratio: None,
+            wall_friction_deg: None,
+            walls: WallSet::default(),
+        }
+    }
+}
+
+/// Which critical time step the DEM step is a fraction of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CriticalStep {
+    /// Rayleigh-wave crossing time of the smallest grain (Li et al. 2005; Thornton 2011).
+    Rayleigh,
+    /// P-wave crossing time of the smallest grain, R sqrt(rho/E) (the "p-wave" step of Yade's PWaveTimeStep).
+    PWave,
+}
+
+/// Damping model (selected with `model = "..."`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum DampingSpec {
+    /// No damping: energy is conserved up to the integrator's error (and friction).
+    None,
+    /// Viscous dashpots in the normal and tangential directions of each contact, sized so that a
+    /// binary head-on collision rebounds with this coefficient of restitution [-], in (0, 1].
+    Viscous { restitution: f64 },
+    /// Non-viscous local damping (Cundall): each force and torque component is reduced by this
+    /// fraction of its magnitude in the direction of the grain's velocity [-], in [0, 1).
+    Local { fraction: f64 },
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DemSection {
+    /// Critical time step the step is a fraction of.
+    pub critical_step: CriticalStep,
+    /// Time step as a fraction of the critical one [-], in (0, 1]. Default 0.2: well inside the
+    /// 0.3-0.5 usually quoted as stable for Hertz contacts, and small enough for the 1 % contact
+    /// duration accuracy the validation tests demand.
+    pub time_step_safety: f64,
+    /// Explicit time step [s]; overrides the safety factor when given.
+    pub time_step: Option<f64>,
+    /// Verlet skin as a fraction of the largest grain diameter [-]. Default 0.1: a rebuild every
+    /// few dozen steps in a quasi-static bed, and few extra pairs.
+    pub skin_fraction: f64,
+    /// Gravitational acceleration [m/s^2]. Default: none (the dry packing is isotropically compacted).
+    pub gravity: [f64; 3],
+    /// Damping model.
+    pub damping: DampingSpec,
+}
+
+impl Default for DemSection {
+    fn default() -> Self {
+        Self {
+            critical_step: CriticalStep::Rayleigh,
+            time_step_safety: 0.2,
+            time_step: None,
+            skin_fraction: 0.1,
+            gravity: [0.0; 3],
+            damping: DampingSpec::Local { fraction: 0.3 },
+        }
+    }
+}
+
+/// Where the initial grains come from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum InitialSpec {
+    /// Random positions without overlap inside the initial box, grains at rest (seeded).
+    Random,
+    /// A packing text file (`x y z r` per line, SI); a `# box` header line, if present, sets the box.
+    /// A relative path is taken relative to the case file.
+    File { path: PathBuf },
+}
+
+/// What the run does.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ProtocolSpec {
+    /// Plain DEM dynamics until `run.end_time` or `run.max_steps`.
+    Dynamics,
+    /// Isotropic compaction by the servo walls to their target stress, until the stress is within
+    /// `stress_tolerance` of the target and the unbalanced-force ratio below `unbalanced_tolerance`.
+    Compaction {
+        /// Relative stress tolerance on every servo wall [-]. Default 0.01.
+        #[serde(default = "default_tol")]
+        stress_tolerance: f64,
+        /// Unbalanced-force ratio to reach [-]. Default 0.01.
+        #[serde(default = "default_tol")]
+        unbalanced_tolerance: f64,
+        /// Friction angle used while compacting [deg]; the grains' own angle is restored afterwards
+        /// and the packing re-equilibrated. Absent = compact with the grains' own friction.
+        #[serde(default)]
+        compaction_friction_deg: Option<f64>,
+        /// Porosity the packing is expected to reach [-] (used by `info` for the expected box size,
+        /// and reported beside the measured porosity).
+        #[serde(default)]
+        target_porosity: Option<f64>,
+        /// Steps between convergence checks. Default 100.
+        #[serde(default = "default_check")]
+        check_interval: u64,
+        /// Servo gain [-]: fraction of the stress error, converted to a wall displacement through the
+        /// wall's contact stiffness, that a servo wall moves per step. Default 0.5.
+        #[serde(default = "default_gain")]
+        servo_gain: f64,
+        /// Largest servo wall speed [m/s]. Default 0.02 m/s, far below the wave speed sqrt(E/rho)
+        /// (about 3 m/s for the SAP beads), so that compaction stays quasi-static.
+        #[serde(default = "default_speed")]
+        max_wall_speed: f64,
+    },
+}
+
+fn default_tol() -> f64 {
+    0.01
+}
+fn default_check() -> u64 {
+    100
+}
+fn default_gain() -> f64 {
+    0.5
+}
+fn default_speed() -> f64 {
+    0.02
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProtocolSection {
+    /// Where the grains come from.
+    pub initial: InitialSpec,
+    /// What is done with them.
+    pub stage: ProtocolSpec,
+}
+
+impl Default for ProtocolSection {
+    fn default() -> Self {
+        Self { initial: InitialSpec::Random, stage: ProtocolSpec::Dynamics }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSection {
+    /// Output directory; relative to the working directory. `--out DIR` overrides it.
+    pub dir: PathBuf,
+    /// Steps between grain snapshots in the HDF5 file; 0 = first and last only.
+    pub snapshot_every: u64,
+    /// Steps between time-series rows. Default 100.
+    pub timeseries_every: u64,
+    /// Wall-clock seconds between progress lines on rank 0. Default 5 s.
+    pub progress_interval_s: f64,
+    /// Write the final packing as text (`packing.txt`, x y z r per line, SI).
+    pub final_packing: bool,
+}
+
+impl Default for OutputSection {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::from("out/case"),
+            snapshot_every: 0,
+            timeseries_every: 100,
+            progress_interval_s: 5.0,
+            final_packing: true,
+        }
+    }
+}
+
+impl Case {
+    /// Parses TOML text and validates it. `base` is the directory relative paths refer to.
+    pub fn from_toml_str(text: &str, base: &Path) -> Result<Case, CaseError> {
+        let mut case: Case = toml::from_str(text).map_err(|e| CaseError::Parse(e.to_string()))?;
+        if let InitialSpec::File { path } = &mut case.protocol.initial {
+            if path.is_relative() {
+                *path = base.join(&*path);
+            }
+        }
+        case.validate()?;
+        Ok(case)
+    }
+
+    /// Reads, parses and validates a case file.
+    pub fn from_file(path: &Path) -> Result<Case, CaseError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| CaseError::Io { path: path.to_path_buf(), message: e.to_string() })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        Self::from_toml_str(&text, base)
+    }
+
+    /// Friction coefficient of grain-grain contacts, tan(friction angle) [-].
+    pub fn grain_friction(&self) -> f64 {
+        self.grains.friction_deg.to_radians().tan()
+    }
+}

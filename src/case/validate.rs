@@ -1,0 +1,203 @@
+//! Range checks on a parsed case, run before any work.
+
+use super::{Case, DampingSpec, InitialSpec, ProtocolSpec, WallSet, WallSpec};
+use std::path::PathBuf;
+
+/// Largest solid fraction that random sequential placement without overlap reliably reaches.
+/// Random sequential addition of equal spheres jams near 0.38 (Widom 1966; Talbot et al. 1991); we
+/// stop at 0.30 so that placement never crawls towards the jamming limit.
+pub const MAX_RANDOM_PLACEMENT_FRACTION: f64 = 0.30;
+
+/// Why a case was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum CaseError {
+    #[error("cannot read {path}: {message}")]
+    Io { path: PathBuf, message: String },
+    #[error("case file: {0}")]
+    Parse(String),
+    #[error("case file: `{key}` = {value} is not allowed: {allowed}")]
+    InvalidParameter { key: String, value: String, allowed: String },
+}
+
+fn bad(key: &str, value: impl std::fmt::Display, allowed: &str) -> CaseError {
+    CaseError::InvalidParameter { key: key.to_string(), value: value.to_string(), allowed: allowed.to_string() }
+}
+
+/// `value` must be finite and > 0.
+fn positive(key: &str, value: f64) -> Result<(), CaseError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(bad(key, value, "must be a finite number > 0"))
+    }
+}
+
+/// `value` must be finite and inside the interval written in `allowed`, tested by `ok`.
+fn within(key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), CaseError> {
+    if value.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(bad(key, value, allowed))
+    }
+}
+
+fn friction_angle(key: &str, deg: f64) -> Result<(), CaseError> {
+    within(key, deg, (0.0..90.0).contains(&deg), "must be an angle in degrees in [0, 90)")
+}
+
+fn poisson(key: &str, nu: f64) -> Result<(), CaseError> {
+    within(key, nu, nu > 0.0 && nu < 0.5, "must be in (0, 0.5)")
+}
+
+impl Case {
+    /// Checks every range; the first violation is returned.
+    pub fn validate(&self) -> Result<(), CaseError> {
+        let r = &self.run;
+        if r.max_steps == 0 {
+            return Err(bad("run.max_steps", 0, "must be >= 1"));
+        }
+        if let Some(t) = r.end_time {
+            positive("run.end_time", t)?;
+        }
+
+        let g = &self.grains;
+        positive("grains.diameter", g.diameter)?;
+        within("grains.diameter_spread", g.diameter_spread, (0.0..1.0).contains(&g.diameter_spread), "must be in [0, 1)")?;
+        positive("grains.density", g.density)?;
+        positive("grains.young_modulus", g.young_modulus)?;
+        poisson("grains.poisson_ratio", g.poisson_ratio)?;
+        friction_angle("grains.friction_deg", g.friction_deg)?;
+
+        let b = &self.box_;
+        for k in 0..3 {
+            let axis = ["x", "y", "z"][k];
+            positive(&format!("box.size[{k}] ({axis})"), b.size[k])?;
+            within(&format!("box.origin[{k}] ({axis})"), b.origin[k], true, "must be a finite number")?;
+        }
+        if let Some(e) = b.wall_young_modulus {
+            positive("box.wall_young_modulus", e)?;
+        }
+        if let Some(nu) = b.wall_poisson_ratio {
+            poisson("box.wall_poisson_ratio", nu)?;
+        }
+        if let Some(f) = b.wall_friction_deg {
+            friction_angle("box.wall_friction_deg", f)?;
+        }
+        for (k, w) in b.walls.as_array().iter().enumerate() {
+            let key = format!("box.walls.{}", WallSet::key(k));
+            match *w {
+                WallSpec::Servo { stress } => positive(&format!("{key}.stress"), stress)?,
+                WallSpec::Free { mass, load } => {
+                    positive(&format!("{key}.mass"), mass)?;
+                    within(&format!("{key}.load"), load, true, "must be a finite force in N")?;
+                }
+                WallSpec::Fixed | WallSpec::Open => {}
+            }
+        }
+
+        let d = &self.dem;
+        within("dem.time_step_safety", d.time_step_safety, d.time_step_safety > 0.0 && d.time_step_safety <= 1.0, "must be in (0, 1]")?;
+        if let Some(dt) = d.time_step {
+            positive("dem.time_step", dt)?;
+        }
+        within("dem.skin_fraction", d.skin_fraction, d.skin_fraction > 0.0 && d.skin_fraction <= 2.0, "must be in (0, 2] (a fraction of the largest diameter)")?;
+        for k in 0..3 {
+            within(&format!("dem.gravity[{k}]"), d.gravity[k], true, "must be a finite acceleration in m/s^2")?;
+        }
+        match d.damping {
+            DampingSpec::None => {}
+            DampingSpec::Viscous { restitution } => within(
+                "dem.damping.restitution",
+                restitution,
+                restitution > 0.0 && restitution <= 1.0,
+                "must be in (0, 1]",
+            )?,
+            DampingSpec::Local { fraction } => {
+                within("dem.damping.fraction", fraction, (0.0..1.0).contains(&fraction), "must be in [0, 1)")?
+            }
+        }
+
+        if let ProtocolSpec::Compaction {
+            stress_tolerance,
+            unbalanced_tolerance,
+            compaction_friction_deg,
+            target_porosity,
+            check_interval,
+            servo_gain,
+            max_wall_speed,
+        } = &self.protocol.stage
+        {
+            let tol = |k: &str, v: f64| within(k, v, v > 0.0 && v < 1.0, "must be in (0, 1)");
+            tol("protocol.stage.stress_tolerance", *stress_tolerance)?;
+            tol("protocol.stage.unbalanced_tolerance", *unbalanced_tolerance)?;
+            if let Some(f) = compaction_friction_deg {
+                friction_angle("protocol.stage.compaction_friction_deg", *f)?;
+            }
+            if let Some(n) = target_porosity {
+                tol("protocol.stage.target_porosity", *n)?;
+            }
+            if *check_interval == 0 {
+                return Err(bad("protocol.stage.check_interval", 0, "must be >= 1"));
+            }
+            within("protocol.stage.servo_gain", *servo_gain, *servo_gain > 0.0 && *servo_gain <= 1.0, "must be in (0, 1]")?;
+            positive("protocol.stage.max_wall_speed", *max_wall_speed)?;
+            if !b.walls.as_array().iter().any(|w| matches!(w, WallSpec::Servo { .. })) {
+                return Err(bad(
+                    "protocol.stage.kind",
+                    "\"compaction\"",
+                    "needs at least one wall with mode = \"servo\" in [box.walls]",
+                ));
+            }
+        }
+
+        if self.protocol.initial == InitialSpec::Random {
+            if g.count == 0 {
+                return Err(bad("grains.count", 0, "must be >= 1"));
+            }
+            let fraction = self.random_placement_fraction();
+            if fraction > MAX_RANDOM_PLACEMENT_FRACTION {
+                return Err(bad(
+                    "grains.count",
+                    g.count,
+                    &format!(
+                        "too many grains for the box: they would fill {:.1} % of the space their centres can reach, \
+                         random placement without overlap needs at most {:.0} % (enlarge box.size or lower grains.count)",
+                        100.0 * fraction,
+                        100.0 * MAX_RANDOM_PLACEMENT_FRACTION
+                    ),
+                ));
+            }
+        }
+
+        let o = &self.output;
+        positive("output.progress_interval_s", o.progress_interval_s)?;
+        if o.timeseries_every == 0 {
+            return Err(bad("output.timeseries_every", 0, "must be >= 1"));
+        }
+        Ok(())
+    }
+
+    /// Solid fraction the random placement would need: expected solid volume (over the diameter
+    /// distribution) over the box volume; infinite when the largest grain is wider than the box.
+    pub fn random_placement_fraction(&self) -> f64 {
+        let g = &self.grains;
+        let dmax = g.diameter * (1.0 + g.diameter_spread);
+        if self.box_.size.iter().any(|&s| s <= dmax) {
+            return f64::INFINITY;
+        }
+        let volume: f64 = self.box_.size.iter().product();
+        g.count as f64 * mean_sphere_volume(g.diameter, g.diameter_spread) / volume
+    }
+}
+
+/// Mean volume [m^3] of spheres whose diameter is uniform in d (1 +- spread): pi/6 E[D^3].
+pub fn mean_sphere_volume(d: f64, spread: f64) -> f64 {
+    // E[D^3] for D uniform on [a, b] is (b^4 - a^4) / (4 (b - a)).
+    let e_d3 = if spread == 0.0 {
+        d.powi(3)
+    } else {
+        let (a, b) = (d * (1.0 - spread), d * (1.0 + spread));
+        (b.powi(4) - a.powi(4)) / (4.0 * (b - a))
+    };
+    std::f64::consts::PI / 6.0 * e_d3
+}

@@ -1,0 +1,96 @@
+//! Initial packings: random placement without overlap (random sequential addition, seeded).
+
+use super::grains::Grains;
+use super::DemError;
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Places `count` grains with diameters uniform in `diameter` (1 +- `spread`) at random inside the box
+/// [origin, origin + size] without overlap (each grain fully inside), at rest, with ids 0..count in
+/// placement order. Larger grains are placed first, which is what lets a polydisperse population
+/// reach the same fill as a monodisperse one. The same `seed` gives the same packing bit for bit.
+pub fn random_placement(
+    count: usize,
+    diameter: f64,
+    spread: f64,
+    origin: [f64; 3],
+    size: [f64; 3],
+    density: f64,
+    seed: u64,
+) -> Result<Grains, DemError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut radii: Vec<f64> = (0..count).map(|_| 0.5 * diameter * (1.0 + spread * (2.0 * rng.gen::<f64>() - 1.0))).collect();
+    radii.sort_by(|a, b| b.total_cmp(a));
+    let r_max = radii.first().copied().unwrap_or(0.0);
+    let h = 2.0 * r_max;
+    let dims: [usize; 3] = std::array::from_fn(|a| ((size[a] / h).floor() as usize).max(1));
+    let mut cells: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
+    let cell_of = |x: &Vector3<f64>| -> [usize; 3] {
+        std::array::from_fn(|a| ((((x[a] - origin[a]) / size[a]) * dims[a] as f64) as usize).min(dims[a] - 1))
+    };
+    let flat = |c: [usize; 3]| (c[2] * dims[1] + c[1]) * dims[0] + c[0];
+    let mut g = Grains::default();
+    let max_attempts_per_grain = 100_000u64;
+    let mut attempts = 0u64;
+    for (id, &r) in radii.iter().enumerate() {
+        let mut tries = 0u64;
+        loop {
+            tries += 1;
+            attempts += 1;
+            if tries > max_attempts_per_grain {
+                return Err(DemError::Placement { placed: id, wanted: count, attempts });
+            }
+            let x = Vector3::from_fn(|a, _| origin[a] + r + (size[a] - 2.0 * r) * rng.gen::<f64>());
+            let c = cell_of(&x);
+            let mut free = true;
+            'search: for dz in -1i64..=1 {
+                for dy in -1i64..=1 {
+                    for dx in -1i64..=1 {
+                        let n = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                        if (0..3).any(|a| n[a] < 0 || n[a] >= dims[a] as i64) {
+                            continue;
+                        }
+                        for &j in &cells[flat([n[0] as usize, n[1] as usize, n[2] as usize])] {
+                            let j = j as usize;
+                            let reach = r + g.radius[j];
+                            if (g.pos[j] - x).norm_squared() < reach * reach {
+                                free = false;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            if free {
+                cells[flat(c)].push(id as u32);
+                g.push(id as u64, x, r, density, 0);
+                break;
+            }
+        }
+    }
+    Ok(g)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn placement_has_no_overlap_stays_inside_and_is_seeded() {
+        let g = random_placement(2000, 0.05, 0.3, [0.0; 3], [1.0, 1.0, 0.5], 1000.0, 7).unwrap();
+        for i in 0..g.len() {
+            for a in 0..3 {
+                assert!(g.pos[i][a] - g.radius[i] >= 0.0);
+            }
+            assert!(g.pos[i].z + g.radius[i] <= 0.5);
+            for j in i + 1..g.len() {
+                assert!((g.pos[i] - g.pos[j]).norm() >= g.radius[i] + g.radius[j]);
+            }
+        }
+        let again = random_placement(2000, 0.05, 0.3, [0.0; 3], [1.0, 1.0, 0.5], 1000.0, 7).unwrap();
+        assert_eq!(g, again);
+        let other = random_placement(2000, 0.05, 0.3, [0.0; 3], [1.0, 1.0, 0.5], 1000.0, 8).unwrap();
+        assert_ne!(g.pos, other.pos);
+    }
+}

@@ -1,0 +1,165 @@
+//! The run's HDF5 file, written collectively by all ranks through MPI-IO.
+//!
+//! Layout:
+//! - `/timeseries/{step, time, kinetic_energy, elastic_energy, porosity, unbalanced, contacts}` (n),
+//!   `/timeseries/box_size` (n x 3) [m], `/timeseries/wall_stress` (n x 6) [Pa], wall order
+//!   x_min, x_max, y_min, y_max, z_min, z_max; one row per `output.timeseries_every` steps, extended
+//!   as the run goes and flushed, so a killed run keeps what it wrote.
+//! - `/snapshots/sNNNNNN/{id, position, velocity, radius}` with attributes `step` and `time` [s];
+//!   rows in global-id order. Positions and velocities are N x 3 [m], [m/s], radii [m].
+//!
+//! Every call here is collective: all ranks call it with the same arguments in the same order.
+
+use super::{xdmf, IoError};
+use crate::dem::Grains;
+use crate::par::Comm;
+use mpi::traits::AsRaw;
+use ndarray::{s, Array2};
+use std::path::{Path, PathBuf};
+
+/// One row of the time series (global values, identical on all ranks).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct SeriesRow {
+    pub step: u64,
+    /// Simulated time [s].
+    pub time: f64,
+    /// Kinetic energy, translational plus rotational [J].
+    pub kinetic_energy: f64,
+    /// Elastic energy in the contacts [J].
+    pub elastic_energy: f64,
+    /// Porosity 1 - V_solid / V_box [-].
+    pub porosity: f64,
+    /// Box extents [m].
+    pub box_size: [f64; 3],
+    /// Wall normal stresses, compressive positive [Pa].
+    pub wall_stress: [f64; 6],
+    /// Unbalanced-force ratio [-].
+    pub unbalanced: f64,
+    /// Touching grain-grain pairs.
+    pub contacts: u64,
+}
+
+/// A snapshot already in the file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SnapshotInfo {
+    pub group: String,
+    pub step: u64,
+    pub time: f64,
+    pub count: usize,
+}
+
+/// The open run file.
+pub struct RunFile {
+    file: hdf5::File,
+    path: PathBuf,
+    rows: usize,
+    snapshots: Vec<SnapshotInfo>,
+}
+
+const SCALARS: [&str; 5] = ["time", "kinetic_energy", "elastic_energy", "porosity", "unbalanced"];
+
+impl RunFile {
+    /// Creates (truncates) the file at `path` on all ranks of `comm`.
+    pub fn create(path: &Path, comm: &Comm) -> Result<Self, IoError> {
+        let h = |e| IoError::Hdf5 { path: path.to_path_buf(), source: e };
+        let raw = comm.raw().as_raw();
+        let file = hdf5::File::with_options().with_fapl(|p| p.mpio(raw, None)).create(path).map_err(h)?;
+        let ts = file.create_group("timeseries").map_err(h)?;
+        for name in SCALARS {
+            ts.new_dataset::<f64>().chunk(256).shape(hdf5::Extent::resizable(0)).create(name).map_err(h)?;
+        }
+        for name in ["step", "contacts"] {
+            ts.new_dataset::<u64>().chunk(256).shape(hdf5::Extent::resizable(0)).create(name).map_err(h)?;
+        }
+        for (name, w) in [("box_size", 3usize), ("wall_stress", 6)] {
+            ts.new_dataset::<f64>()
+                .chunk((256, w))
+                .shape([hdf5::Extent::resizable(0), hdf5::Extent::fixed(w)])
+                .create(name)
+                .map_err(h)?;
+        }
+        file.create_group("snapshots").map_err(h)?;
+        file.flush().map_err(h)?;
+        Ok(Self { file, path: path.to_path_buf(), rows: 0, snapshots: Vec::new() })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    pub fn snapshots(&self) -> &[SnapshotInfo] {
+        &self.snapshots
+    }
+
+    fn err(&self) -> impl Fn(hdf5::Error) -> IoError {
+        let path = self.path.clone();
+        move |e| IoError::Hdf5 { path: path.clone(), source: e }
+    }
+
+    /// Appends one time-series row (rank 0 writes the data; all ranks extend the datasets).
+    pub fn append_series(&mut self, row: &SeriesRow, comm: &Comm) -> Result<(), IoError> {
+        let h = self.err();
+        let ts = self.file.group("timeseries").map_err(&h)?;
+        let n = self.rows;
+        let values = [row.time, row.kinetic_energy, row.elastic_energy, row.porosity, row.unbalanced];
+        for (name, v) in SCALARS.iter().zip(values) {
+            let ds = ts.dataset(name).map_err(&h)?;
+            ds.resize(n + 1).map_err(&h)?;
+            if comm.is_root() {
+                ds.write_slice(&[v], n..n + 1).map_err(&h)?;
+            }
+        }
+        for (name, v) in [("step", row.step), ("contacts", row.contacts)] {
+            let ds = ts.dataset(name).map_err(&h)?;
+            ds.resize(n + 1).map_err(&h)?;
+            if comm.is_root() {
+                ds.write_slice(&[v], n..n + 1).map_err(&h)?;
+            }
+        }
+        for (name, v) in [("box_size", &row.box_size[..]), ("wall_stress", &row.wall_stress[..])] {
+            let ds = ts.dataset(name).map_err(&h)?;
+            ds.resize((n + 1, v.len())).map_err(&h)?;
+            if comm.is_root() {
+                let a = Array2::from_shape_vec((1, v.len()), v.to_vec()).expect("row shape");
+                ds.write_slice(&a, s![n..n + 1, ..]).map_err(&h)?;
+            }
+        }
+        self.rows += 1;
+        self.file.flush().map_err(&h)?;
+        Ok(())
+    }
+
+    /// Writes a grain snapshot: each rank its own grains, rows in global-id order; then rewrites the
+    /// XDMF sidecar (rank 0) so that ParaView sees every snapshot written so far.
+    pub fn write_snapshot(&mut self, g: &Grains, step: u64, time: f64, comm: &Comm) -> Result<(), IoError> {
+        let h = self.err();
+        let mut order: Vec<usize> = (0..g.len()).collect();
+        order.sort_by_key(|&i| g.id[i]);
+        let n_local = g.len() as u64;
+        let offset = comm.exclusive_offset(n_local) as usize;
+        let total = comm.sum(n_local as f64) as usize;
+        let name = format!("s{:06}", self.snapshots.len());
+        let grp = self.file.group("snapshots").map_err(&h)?.create_group(&name).map_err(&h)?;
+        grp.new_attr::<u64>().create("step").map_err(&h)?.write_scalar(&step).map_err(&h)?;
+        grp.new_attr::<f64>().create("time").map_err(&h)?.write_scalar(&time).map_err(&h)?;
+        let range = offset..offset + g.len();
+        let ids: Vec<u64> = order.iter().map(|&i| g.id[i]).collect();
+        let ds = grp.new_dataset::<u64>().shape(total).create("id").map_err(&h)?;
+        ds.write_slice(&ids, range.clone()).map_err(&h)?;
+        let radius: Vec<f64> = order.iter().map(|&i| g.radius[i]).collect();
+        let ds = grp.new_dataset::<f64>().shape(total).create("radius").map_err(&h)?;
+        ds.write_slice(&radius, range.clone()).map_err(&h)?;
+        for (dname, field) in [("position", &g.pos), ("velocity", &g.vel)] {
+            let flat: Vec<f64> = order.iter().flat_map(|&i| [field[i].x, field[i].y, field[i].z]).collect();
+            let a = Array2::from_shape_vec((g.len(), 3), flat).expect("snapshot shape");
+            let ds = grp.new_dataset::<f64>().shape((total, 3)).create(dname).map_err(&h)?;
+            ds.write_slice(&a, s![range.clone(), ..]).map_err(&h)?;
+        }
+        self.file.flush().map_err(&h)?;
+        self.snapshots.push(SnapshotInfo { group: name, step, time, count: total });
+        if comm.is_root() {
+            xdmf::write_grains(&xdmf::sidecar_path(&self.path), &self.path, &self.snapshots)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,17 @@
+//! # swell-hpc
+//!
+//! A distributed-memory solver for unsaturated (air/water) flow in deforming packings of swelling
+//! grains, after the grain-scale model of Sweijen, Hassanizadeh and Chareyre (2020, *Adv. Water
+//! Resour.* 140, 103642): DEM for the grains, a pore-unit assembly on the regular triangulation of
+//! their centres, IMPES for the two-phase flow, and grain swelling driven by the wetted surface.
+//!
+//! Modules follow the physics stages, dependencies pointing one way:
+//! [`case`] (typed input) -> [`dem`] -> [`sim`] (the time loop and protocols) -> [`io`] (HDF5, XDMF,
+//! text packings, summaries), with [`par`] (communicator and reductions) underneath. The binary
+//! (`src/main.rs`) holds no physics.
+
+pub mod case;
+pub mod dem;
+pub mod io;
+pub mod par;
+pub mod sim;

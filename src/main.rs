@@ -1,0 +1,219 @@
+//! The `swell-hpc` command line. No physics here: parse arguments, initialise MPI, read the case,
+//! call the library, print on rank 0, set the exit code.
+
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use swell_hpc::case::Case;
+use swell_hpc::par::Comm;
+use swell_hpc::sim::{Progress, RunOptions, Simulation};
+
+/// Ranks this build runs on. The DEM is not yet decomposed over ranks; a run on more would repeat the
+/// same work N times, so it is refused.
+const MAX_RANKS: usize = 1;
+
+#[derive(Parser, Debug)]
+#[command(name = "swell-hpc", version, about = "Unsaturated flow in deforming packings of swelling grains (DEM + pore units + IMPES)")]
+#[command(args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(clap::Args, Debug, Clone)]
+struct RunArgs {
+    /// Case file (TOML).
+    case: Option<PathBuf>,
+    /// Output directory; overrides `output.dir` of the case.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the time spent in each stage at the end.
+    #[arg(long)]
+    timings: bool,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a case (same as giving the case file alone).
+    Run(RunArgs),
+    /// Validate a case file and exit.
+    Check { case: PathBuf },
+    /// Print derived quantities of a case (time steps, solid volume, expected box size).
+    Info { case: PathBuf },
+    /// DEM benchmark: run a case (by default cases/bench-dem.toml) without per-step output and report
+    /// grain-steps per second.
+    Bench {
+        /// Case file of the benchmark scene.
+        #[arg(default_value = "cases/bench-dem.toml")]
+        case: PathBuf,
+        /// Number of DEM steps to time (overrides run.max_steps).
+        #[arg(long, default_value_t = 20000)]
+        steps: u64,
+        /// Output directory for the benchmark's summary.json.
+        #[arg(long, default_value = "out/bench-dem")]
+        out: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let Some(universe) = mpi::initialize() else {
+        eprintln!("swell-hpc: MPI could not be initialised");
+        return ExitCode::from(2);
+    };
+    let comm = Comm::new(mpi::topology::SimpleCommunicator::world());
+    init_logging(&comm);
+    let cli = Cli::parse();
+    let code = match dispatch(cli, &comm) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            eprintln!("swell-hpc: error: {msg}");
+            ExitCode::from(1)
+        }
+    };
+    drop(universe);
+    code
+}
+
+fn init_logging(comm: &Comm) {
+    let filter = tracing_subscriber::EnvFilter::try_from_env("SWELL_LOG").unwrap_or_else(|_| "warn".into());
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
+    tracing::debug!(rank = comm.rank(), size = comm.size(), "MPI initialised");
+}
+
+fn load(path: &Path) -> Result<Case, String> {
+    Case::from_file(path).map_err(|e| e.to_string())
+}
+
+fn dispatch(cli: Cli, comm: &Comm) -> Result<(), String> {
+    let root = comm.is_root();
+    match cli.command {
+        Some(Command::Check { case }) => {
+            load(&case)?;
+            if root {
+                println!("{}: ok", case.display());
+            }
+            Ok(())
+        }
+        Some(Command::Info { case }) => {
+            let c = load(&case)?;
+            if root {
+                print_info(&c);
+            }
+            Ok(())
+        }
+        Some(Command::Bench { case, steps, out }) => {
+            refuse_ranks(comm)?;
+            let mut c = load(&case)?;
+            c.run.max_steps = steps;
+            c.output.timeseries_every = steps.max(1);
+            c.output.snapshot_every = 0;
+            c.output.final_packing = false;
+            c.output.progress_interval_s = f64::INFINITY;
+            run_case(c, Some(out), true, comm, "bench")
+        }
+        Some(Command::Run(args)) => run_args(args, comm),
+        None => run_args(cli.run, comm),
+    }
+}
+
+fn run_args(args: RunArgs, comm: &Comm) -> Result<(), String> {
+    let Some(case) = args.case else {
+        return Err("no case file given; usage: swell-hpc CASE.toml [--out DIR] (see --help)".into());
+    };
+    let c = load(&case)?;
+    refuse_ranks(comm)?;
+    run_case(c, args.out, args.timings, comm, "run")
+}
+
+fn refuse_ranks(comm: &Comm) -> Result<(), String> {
+    if comm.size() > MAX_RANKS {
+        return Err(format!(
+            "this build runs on {MAX_RANKS} rank, but {} were started; the DEM is not yet decomposed over ranks, \
+             so more ranks would only repeat the same work. Run with `mpirun -n 1` or without mpirun.",
+            comm.size()
+        ));
+    }
+    Ok(())
+}
+
+fn run_case(case: Case, out: Option<PathBuf>, timings: bool, comm: &Comm, what: &str) -> Result<(), String> {
+    let root = comm.is_root();
+    let out_dir = out.unwrap_or_else(|| case.output.dir.clone());
+    let mut sim = Simulation::from_case(&case, comm).map_err(|e| e.to_string())?;
+    if root {
+        eprintln!(
+            "swell-hpc {what}: case `{}`, {} grains on {} rank(s), dt = {:.4e} s ({:.3} of the critical {:.4e} s), output in {}",
+            case.run.name,
+            sim.grains.len(),
+            comm.size(),
+            sim.params.dt,
+            sim.params.dt / sim.critical_dt,
+            sim.critical_dt,
+            out_dir.display()
+        );
+    }
+    let opts = RunOptions { out_dir: out_dir.clone() };
+    let res = sim.run(comm, &opts, |p: &Progress| print_progress(p)).map_err(|e| e.to_string())?;
+    if root {
+        let s = &res.summary;
+        let get = |k: &str| s.get(k).cloned().unwrap_or_default();
+        eprintln!(
+            "swell-hpc {what}: finished `{}` after {} steps, t = {:.4e} s, wall {:.2} s, {:.3e} grain-steps/s; porosity {:.4}, box {}, stage {}{}",
+            case.run.name,
+            get("steps"),
+            res.last.time,
+            get("wall_time_s").as_f64().unwrap_or(0.0),
+            get("grain_steps_per_second").as_f64().unwrap_or(0.0),
+            res.last.porosity,
+            fmt_box(&res.last.box_size),
+            get("stage"),
+            if res.converged { "" } else { " (NOT converged: step cap reached)" }
+        );
+        if timings {
+            eprintln!("stage times [s]: {}", get("stage_times_s"));
+        }
+        eprintln!("summary: {}", out_dir.join("summary.json").display());
+    }
+    Ok(())
+}
+
+fn fmt_box(b: &[f64; 3]) -> String {
+    format!("{:.4} x {:.4} x {:.4} mm", b[0] * 1e3, b[1] * 1e3, b[2] * 1e3)
+}
+
+fn fmt_duration(s: f64) -> String {
+    let s = s.round() as u64;
+    format!("{:02}:{:02}:{:02}", s / 3600, (s / 60) % 60, s % 60)
+}
+
+fn print_progress(p: &Progress) {
+    let eta = p.eta.map_or("--:--:--".to_string(), fmt_duration);
+    eprintln!(
+        "step {:>9}  t = {:.4e} s  porosity {:.4}  unbalanced {:.3e}  [{}]  elapsed {}  ETA(cap) {}",
+        p.step,
+        p.time,
+        p.porosity,
+        p.unbalanced,
+        p.stage.name(),
+        fmt_duration(p.elapsed),
+        eta
+    );
+}
+
+fn print_info(c: &Case) {
+    let d = Simulation::derived(c);
+    println!("case                    {}", c.run.name);
+    println!("grains                  {}", d.grains);
+    println!("critical time step      {:.6e} s ({:?})", d.critical_time_step, c.dem.critical_step);
+    println!("time step used          {:.6e} s ({:.3} x critical)", d.time_step, d.time_step / d.critical_time_step);
+    println!("solid volume            {:.6e} m^3", d.solid_volume);
+    println!("initial solid fraction  {:.4}", d.initial_solid_fraction);
+    if let (Some(n), Some(l)) = (d.target_porosity, d.expected_box_edge) {
+        println!("expected box at n = {n:.3}  {:.4} mm cube", l * 1e3);
+    }
+    if let Some(o) = d.overlap_at_target_stress {
+        println!("overlap at target stress {:.3} % of a diameter (Hertz, F = sigma d^2)", 100.0 * o);
+    }
+}

@@ -1,0 +1,428 @@
+//! The time loop: set-up from a case, the protocols, measurements reduced over ranks, output.
+//!
+//! A run is: [`Simulation::from_case`] (materials, time step, initial grains and walls), then
+//! [`Simulation::run`], which steps the DEM and, at the case's intervals, measures the global state,
+//! writes time-series rows and snapshots, reports progress and checks the protocol's stopping rule.
+//! Every decision is taken from globally reduced values, so all ranks take the same one.
+
+mod measure;
+
+pub use measure::{measure, Measurement};
+
+use crate::case::{Case, CaseError, InitialSpec, ProtocolSpec};
+use crate::dem::material::Material;
+use crate::dem::walls::ServoSettings;
+use crate::dem::{packing, timestep, Contacts, DemError, DemParams, DemPipeline, Grains, Walls};
+use crate::io::h5::{RunFile, SeriesRow};
+use crate::io::summary::Summary;
+use crate::io::{packing_txt, IoError};
+use crate::par::Comm;
+use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Errors of a run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Case(#[from] CaseError),
+    #[error(transparent)]
+    Dem(#[from] DemError),
+    #[error(transparent)]
+    Io(#[from] IoError),
+}
+
+/// Stage of the protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// Plain dynamics.
+    Dynamics,
+    /// Compacting (with the compaction friction, if one is set).
+    Compacting,
+    /// Re-equilibrating after the grains' own friction was restored.
+    Restoring,
+    /// The protocol's goal is reached.
+    Done,
+}
+
+impl Stage {
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Dynamics => "dynamics",
+            Stage::Compacting => "compacting",
+            Stage::Restoring => "restoring friction",
+            Stage::Done => "done",
+        }
+    }
+}
+
+/// Derived quantities of a case (what `swell-hpc info` prints).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Derived {
+    /// Critical time step of the smallest grain [s].
+    pub critical_time_step: f64,
+    /// Time step used [s].
+    pub time_step: f64,
+    /// Number of grains.
+    pub grains: usize,
+    /// Total solid volume of the grains [m^3].
+    pub solid_volume: f64,
+    /// Solid fraction of the initial box [-].
+    pub initial_solid_fraction: f64,
+    /// Cube edge that holds the grains at the target porosity [m], if a target is set.
+    pub expected_box_edge: Option<f64>,
+    /// Target porosity [-], if set.
+    pub target_porosity: Option<f64>,
+    /// Largest grain-grain overlap at the target stress, as a fraction of the diameter, estimated
+    /// from Hertz with a contact force sigma d^2 (a guide for the soft SAP beads) [-].
+    pub overlap_at_target_stress: Option<f64>,
+}
+
+/// Progress of a run, handed to the caller's observer on rank 0.
+#[derive(Debug, Clone, Copy)]
+pub struct Progress {
+    pub step: u64,
+    /// Simulated time [s].
+    pub time: f64,
+    pub porosity: f64,
+    pub unbalanced: f64,
+    pub stage: Stage,
+    /// Wall-clock seconds since the run started.
+    pub elapsed: f64,
+    /// Estimated seconds to the step cap or end time.
+    pub eta: Option<f64>,
+}
+
+/// A simulation: all state, plus the pipeline's scratch.
+pub struct Simulation {
+    pub case: Case,
+    pub grains: Grains,
+    pub contacts: Contacts,
+    pub walls: Walls,
+    pub params: DemParams,
+    pub pipeline: DemPipeline,
+    /// Simulated time [s].
+    pub time: f64,
+    pub step: u64,
+    pub stage: Stage,
+    /// Critical time step [s].
+    pub critical_dt: f64,
+}
+
+/// Where a run writes and how often it reports.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output directory (created if missing).
+    pub out_dir: PathBuf,
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub summary: Summary,
+    pub last: SeriesRow,
+    pub converged: bool,
+}
+
+impl Simulation {
+    /// Builds the initial state of `case` (random placement or a packing file) on every rank.
+    pub fn from_case(case: &Case, _comm: &Comm) -> Result<Simulation, SimError> {
+        let gs = &case.grains;
+        let grain_mat = Material {
+            young: gs.young_modulus,
+            poisson: gs.poisson_ratio,
+            friction: case.grain_friction(),
+            density: gs.density,
+        };
+        let b = &case.box_;
+        let wall_mat = Material {
+            young: b.wall_young_modulus.unwrap_or(gs.young_modulus),
+            poisson: b.wall_poisson_ratio.unwrap_or(gs.poisson_ratio),
+            friction: b.wall_friction_deg.map_or(grain_mat.friction, |d| d.to_radians().tan()),
+            density: 0.0,
+        };
+        let (mut origin, mut size) = (b.origin, b.size);
+        let grains = match &case.protocol.initial {
+            InitialSpec::Random => packing::random_placement(
+                gs.count,
+                gs.diameter,
+                gs.diameter_spread,
+                origin,
+                size,
+                gs.density,
+                case.run.seed,
+            )?,
+            InitialSpec::File { path } => {
+                let p = packing_txt::read(path)?;
+                if let Some((lo, hi)) = p.bounds {
+                    origin = lo;
+                    size = std::array::from_fn(|a| hi[a] - lo[a]);
+                }
+                let mut g = Grains::default();
+                for (k, (x, r)) in p.pos.iter().zip(&p.radius).enumerate() {
+                    g.push(k as u64, *x, *r, gs.density, 0);
+                }
+                g
+            }
+        };
+        let servo = match case.protocol.stage {
+            ProtocolSpec::Compaction { servo_gain, max_wall_speed, .. } => ServoSettings { gain: servo_gain, max_speed: max_wall_speed },
+            ProtocolSpec::Dynamics => ServoSettings::default(),
+        };
+        let walls = Walls::new(b.walls.as_array(), origin, size, servo);
+        let critical_dt = timestep::critical(case.dem.critical_step, grains.min_radius(), gs.density, gs.young_modulus, gs.poisson_ratio);
+        let dt = case.dem.time_step.unwrap_or(case.dem.time_step_safety * critical_dt);
+        let mut params = DemParams::new(
+            vec![grain_mat],
+            wall_mat,
+            case.dem.damping,
+            dt,
+            Vector3::from(case.dem.gravity),
+            case.dem.skin_fraction,
+        );
+        let stage = match &case.protocol.stage {
+            ProtocolSpec::Dynamics => Stage::Dynamics,
+            ProtocolSpec::Compaction { compaction_friction_deg, .. } => {
+                if let Some(f) = compaction_friction_deg {
+                    params.set_grain_friction(f.to_radians().tan());
+                }
+                Stage::Compacting
+            }
+        };
+        Ok(Simulation {
+            case: case.clone(),
+            grains,
+            contacts: Contacts::default(),
+            walls,
+            params,
+            pipeline: DemPipeline::default(),
+            time: 0.0,
+            step: 0,
+            stage,
+            critical_dt,
+        })
+    }
+
+    /// Derived quantities of `case` without building it (no placement).
+    pub fn derived(case: &Case) -> Derived {
+        let gs = &case.grains;
+        let r_min = 0.5 * gs.diameter * (1.0 - gs.diameter_spread);
+        let critical = timestep::critical(case.dem.critical_step, r_min, gs.density, gs.young_modulus, gs.poisson_ratio);
+        let solid = gs.count as f64 * crate::case::mean_sphere_volume(gs.diameter, gs.diameter_spread);
+        let target = match case.protocol.stage {
+            ProtocolSpec::Compaction { target_porosity, .. } => target_porosity,
+            _ => None,
+        };
+        let stress = case.box_.walls.as_array().iter().find_map(|w| match w {
+            crate::case::WallSpec::Servo { stress } => Some(*stress),
+            _ => None,
+        });
+        let overlap = stress.map(|s| {
+            // F = s d^2 on a pair of equal grains: delta = (3 F / (4 E* sqrt(R*)))^(2/3), R* = d/4.
+            let m = Material { young: gs.young_modulus, poisson: gs.poisson_ratio, friction: 0.0, density: gs.density };
+            let e = crate::dem::material::effective_modulus(&m, &m);
+            let f = s * gs.diameter * gs.diameter;
+            (3.0 * f / (4.0 * e * (0.25 * gs.diameter).sqrt())).powf(2.0 / 3.0) / gs.diameter
+        });
+        Derived {
+            critical_time_step: critical,
+            time_step: case.dem.time_step.unwrap_or(case.dem.time_step_safety * critical),
+            grains: gs.count,
+            solid_volume: solid,
+            initial_solid_fraction: solid / case.box_.size.iter().product::<f64>(),
+            expected_box_edge: target.map(|n| (solid / (1.0 - n)).cbrt()),
+            target_porosity: target,
+            overlap_at_target_stress: overlap,
+        }
+    }
+
+    /// Global measurement of the current state (collective).
+    pub fn measure(&self, comm: &Comm) -> SeriesRow {
+        measure(self, comm).row
+    }
+
+    /// Runs the protocol to its end, writing output under `opts.out_dir` and calling `progress` on
+    /// rank 0 at the case's progress interval. Collective.
+    pub fn run(&mut self, comm: &Comm, opts: &RunOptions, mut progress: impl FnMut(&Progress)) -> Result<RunResult, SimError> {
+        let out = &opts.out_dir;
+        if comm.is_root() {
+            std::fs::create_dir_all(out).map_err(|e| IoError::file(out, e))?;
+        }
+        comm.barrier();
+        let h5_path = out.join(format!("{}.h5", self.case.run.name));
+        let mut file = RunFile::create(&h5_path, comm)?;
+        let oc = self.case.output.clone();
+        let started = Instant::now();
+        let mut last_print = f64::NEG_INFINITY;
+        let (check_every, stress_tol, unb_tol) = match self.case.protocol.stage {
+            ProtocolSpec::Compaction { check_interval, stress_tolerance, unbalanced_tolerance, .. } => {
+                (check_interval, stress_tolerance, unbalanced_tolerance)
+            }
+            ProtocolSpec::Dynamics => (u64::MAX, 0.0, 0.0),
+        };
+        let start_step = self.step;
+        let end_time = self.case.run.end_time.unwrap_or(f64::INFINITY);
+        let max_steps = self.case.run.max_steps;
+
+        // Initial state: forces exist after one evaluation; measure and write it.
+        self.pipeline.invalidate();
+        self.pipeline.prime(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm);
+        let mut row = self.measure(comm);
+        file.append_series(&row, comm)?;
+        file.write_snapshot(&self.grains, self.step, self.time, comm)?;
+        let mut converged = false;
+        let mut stage_steps: Vec<(Stage, u64)> = Vec::new();
+
+        while self.step < max_steps && self.time < end_time - 0.5 * self.params.dt && self.stage != Stage::Done {
+            self.pipeline.step(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm)?;
+            self.step += 1;
+            self.time += self.params.dt;
+            let series_due = self.step % oc.timeseries_every == 0;
+            let check_due = self.step % check_every == 0;
+            if series_due || check_due {
+                row = self.measure(comm);
+            }
+            if series_due {
+                file.append_series(&row, comm)?;
+                let elapsed = started.elapsed().as_secs_f64();
+                if comm.is_root() && elapsed - last_print >= oc.progress_interval_s {
+                    last_print = elapsed;
+                    let done = (self.step - start_step) as f64;
+                    let rate = done / elapsed.max(1e-9);
+                    let left_steps = (max_steps - self.step) as f64;
+                    let left_time = if end_time.is_finite() { (end_time - self.time) / self.params.dt } else { f64::INFINITY };
+                    let eta = left_steps.min(left_time) / rate;
+                    progress(&Progress {
+                        step: self.step,
+                        time: self.time,
+                        porosity: row.porosity,
+                        unbalanced: row.unbalanced,
+                        stage: self.stage,
+                        elapsed,
+                        eta: eta.is_finite().then_some(eta),
+                    });
+                }
+            }
+            if oc.snapshot_every > 0 && self.step % oc.snapshot_every == 0 {
+                file.write_snapshot(&self.grains, self.step, self.time, comm)?;
+            }
+            if check_due && self.protocol_goal_met(&row, stress_tol, unb_tol) {
+                stage_steps.push((self.stage, self.step));
+                self.advance_stage();
+                if self.stage == Stage::Done {
+                    converged = true;
+                }
+            }
+        }
+        if self.stage == Stage::Dynamics {
+            converged = true;
+        }
+        row = self.measure(comm);
+        if row.step != 0 {
+            file.append_series(&row, comm)?;
+        }
+        file.write_snapshot(&self.grains, self.step, self.time, comm)?;
+        let wall = started.elapsed().as_secs_f64();
+
+        let mut files = vec![h5_path.clone(), crate::io::xdmf::sidecar_path(&h5_path)];
+        if oc.final_packing {
+            let p = out.join("packing.txt");
+            self.write_packing(&p, comm)?;
+            files.push(p);
+        }
+        let summary = self.summary(comm, &row, wall, start_step, converged, &stage_steps, &files);
+        if comm.is_root() {
+            let p = out.join("summary.json");
+            let mut s = summary.clone();
+            let mut all: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+            all.push(p.display().to_string());
+            s.set("files", all);
+            s.write(&p)?;
+        }
+        comm.barrier();
+        Ok(RunResult { summary, last: row, converged })
+    }
+
+    /// Whether the protocol's stopping rule holds for the measured `row`.
+    fn protocol_goal_met(&self, row: &SeriesRow, stress_tol: f64, unb_tol: f64) -> bool {
+        match self.stage {
+            Stage::Compacting | Stage::Restoring => {
+                let servo_ok = (0..6).all(|k| match self.walls.mode[k] {
+                    crate::case::WallSpec::Servo { stress } => ((row.wall_stress[k] - stress) / stress).abs() < stress_tol,
+                    _ => true,
+                });
+                servo_ok && row.unbalanced < unb_tol
+            }
+            Stage::Dynamics | Stage::Done => false,
+        }
+    }
+
+    fn advance_stage(&mut self) {
+        self.stage = match (self.stage, &self.case.protocol.stage) {
+            (Stage::Compacting, ProtocolSpec::Compaction { compaction_friction_deg: Some(_), .. }) => {
+                self.params.set_grain_friction(self.case.grain_friction());
+                self.pipeline.invalidate();
+                Stage::Restoring
+            }
+            _ => Stage::Done,
+        };
+    }
+
+    /// Writes the grains as text on rank 0, in id order (gathered over ranks).
+    pub fn write_packing(&self, path: &Path, comm: &Comm) -> Result<(), IoError> {
+        if comm.size() > 1 {
+            unimplemented!("gathering packings over ranks comes with the slab decomposition");
+        }
+        let mut order: Vec<usize> = (0..self.grains.len()).collect();
+        order.sort_by_key(|&i| self.grains.id[i]);
+        let pos: Vec<_> = order.iter().map(|&i| self.grains.pos[i]).collect();
+        let rad: Vec<_> = order.iter().map(|&i| self.grains.radius[i]).collect();
+        let w = &self.walls;
+        let lo = [w.position[0], w.position[2], w.position[4]];
+        let hi = [w.position[1], w.position[3], w.position[5]];
+        packing_txt::write(path, &pos, &rad, (lo, hi))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn summary(
+        &self,
+        comm: &Comm,
+        row: &SeriesRow,
+        wall: f64,
+        start_step: u64,
+        converged: bool,
+        stage_steps: &[(Stage, u64)],
+        files: &[PathBuf],
+    ) -> Summary {
+        let n = comm.sum(self.grains.len() as f64);
+        let steps = self.step - start_step;
+        let mut s = Summary::default();
+        s.set("case", &self.case.run.name);
+        s.set("ranks", comm.size());
+        s.set("grains", n as u64);
+        s.set("steps", self.step);
+        s.set("simulated_time_s", self.time);
+        s.set("time_step_s", self.params.dt);
+        s.set("critical_time_step_s", self.critical_dt);
+        s.set("wall_time_s", wall);
+        s.set("grain_steps_per_second", n * steps as f64 / wall.max(1e-12));
+        s.set("porosity", row.porosity);
+        s.set("box_size_m", row.box_size);
+        s.set("wall_stress_pa", row.wall_stress);
+        s.set("unbalanced_force_ratio", row.unbalanced);
+        s.set("kinetic_energy_j", row.kinetic_energy);
+        s.set("contacts", row.contacts);
+        s.set("coordination_number", 2.0 * row.contacts as f64 / n.max(1.0));
+        s.set("stage", self.stage);
+        s.set("converged", converged);
+        s.set("stage_end_steps", stage_steps.iter().map(|(st, k)| (st.name(), *k)).collect::<Vec<_>>());
+        if let ProtocolSpec::Compaction { target_porosity: Some(t), .. } = self.case.protocol.stage {
+            s.set("target_porosity", t);
+        }
+        s.set("neighbor_rebuilds", self.contacts.rebuilds);
+        s.set("stage_times_s", self.pipeline.times);
+        s.set("files", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>());
+        s
+    }
+}
