@@ -160,7 +160,7 @@ impl Case {
                     "grains.count",
                     g.count,
                     &format!(
-                        "too many grains for the box: they would fill {:.1} % of the space their centres can reach, \
+                        "too many grains for the box: they would fill {:.1} % of the box volume, \
                          random placement without overlap needs at most {:.0} % (enlarge box.size or lower grains.count)",
                         100.0 * fraction,
                         100.0 * MAX_RANDOM_PLACEMENT_FRACTION

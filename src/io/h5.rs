@@ -62,8 +62,13 @@ impl RunFile {
     /// Creates (truncates) the file at `path` on all ranks of `comm`.
     pub fn create(path: &Path, comm: &Comm) -> Result<Self, IoError> {
         let h = |e| IoError::Hdf5 { path: path.to_path_buf(), source: e };
-        let raw = comm.raw().as_raw();
-        let file = hdf5::File::with_options().with_fapl(|p| p.mpio(raw, None)).create(path).map_err(h)?;
+        let file = match comm.raw() {
+            Some(world) => {
+                let raw = world.as_raw();
+                hdf5::File::with_options().with_fapl(|p| p.mpio(raw, None)).create(path).map_err(h)?
+            }
+            None => hdf5::File::create(path).map_err(h)?,
+        };
         let ts = file.create_group("timeseries").map_err(h)?;
         for name in SCALARS {
             ts.new_dataset::<f64>().chunk(256).shape(hdf5::Extent::resizable(0)).create(name).map_err(h)?;

@@ -1,7 +1,10 @@
 //! Parallel layer: the communicator every stage receives, and the reductions they need.
 //!
-//! All ranks call every reduction in the same order (they are collective). On one rank the calls go
-//! through MPI as well, so that serial runs take the same code path as parallel ones.
+//! All ranks call every reduction in the same order (they are collective). The binary always runs
+//! on an MPI communicator, also on one rank, so serial runs take the same path as parallel ones.
+//! [`Comm::local`] is a one-process communicator without MPI, for library users and for tests that
+//! run many simulations in one process (MPI can be initialised only once per process); its
+//! reductions are the identity, which is exactly what an MPI reduction over one rank returns.
 
 use mpi::collective::SystemOperation;
 use mpi::topology::SimpleCommunicator;
@@ -9,7 +12,7 @@ use mpi::traits::*;
 
 /// The communicator of one run.
 pub struct Comm {
-    world: SimpleCommunicator,
+    world: Option<SimpleCommunicator>,
 }
 
 impl std::fmt::Debug for Comm {
@@ -20,44 +23,55 @@ impl std::fmt::Debug for Comm {
 
 impl Comm {
     pub fn new(world: SimpleCommunicator) -> Self {
-        Self { world }
+        Self { world: Some(world) }
+    }
+
+    /// A single-process communicator that does not use MPI.
+    pub fn local() -> Self {
+        Self { world: None }
     }
 
     /// This rank's number, 0-based.
     pub fn rank(&self) -> usize {
-        self.world.rank() as usize
+        self.world.as_ref().map_or(0, |w| w.rank() as usize)
     }
 
     /// Number of ranks.
     pub fn size(&self) -> usize {
-        self.world.size() as usize
+        self.world.as_ref().map_or(1, |w| w.size() as usize)
     }
 
     pub fn is_root(&self) -> bool {
         self.rank() == 0
     }
 
-    /// The underlying rsmpi communicator (for parallel HDF5).
-    pub fn raw(&self) -> &SimpleCommunicator {
-        &self.world
+    /// The underlying rsmpi communicator (for parallel HDF5); `None` for [`Comm::local`].
+    pub fn raw(&self) -> Option<&SimpleCommunicator> {
+        self.world.as_ref()
     }
 
     /// Element-wise sum over all ranks, in place.
     pub fn sum_in_place(&self, x: &mut [f64]) {
-        let send = x.to_vec();
-        self.world.all_reduce_into(&send[..], x, SystemOperation::sum());
+        if let Some(w) = &self.world {
+            let send = x.to_vec();
+            w.all_reduce_into(&send[..], x, SystemOperation::sum());
+        }
     }
 
     /// Element-wise minimum over all ranks, in place.
     pub fn min_in_place(&self, x: &mut [f64]) {
-        let send = x.to_vec();
-        self.world.all_reduce_into(&send[..], x, SystemOperation::min());
+        if let Some(w) = &self.world {
+            let send = x.to_vec();
+            w.all_reduce_into(&send[..], x, SystemOperation::min());
+        }
     }
 
     /// Element-wise maximum over all ranks, in place.
     pub fn max_in_place(&self, x: &mut [f64]) {
-        let send = x.to_vec();
-        self.world.all_reduce_into(&send[..], x, SystemOperation::max());
+        if let Some(w) = &self.world {
+            let send = x.to_vec();
+            w.all_reduce_into(&send[..], x, SystemOperation::max());
+        }
     }
 
     /// Sum of one number over all ranks.
@@ -69,15 +83,18 @@ impl Comm {
 
     /// Sum of integers over all ranks, in place.
     pub fn sum_u64_in_place(&self, x: &mut [u64]) {
-        let send = x.to_vec();
-        self.world.all_reduce_into(&send[..], x, SystemOperation::sum());
+        if let Some(w) = &self.world {
+            let send = x.to_vec();
+            w.all_reduce_into(&send[..], x, SystemOperation::sum());
+        }
     }
 
     /// Exclusive prefix sum of `x` over ranks (0 on rank 0): the offset of this rank's block in a
     /// global array ordered by rank.
     pub fn exclusive_offset(&self, x: u64) -> u64 {
+        let Some(w) = &self.world else { return 0 };
         let mut all = vec![0u64; self.size()];
-        self.world.all_gather_into(&x, &mut all[..]);
+        w.all_gather_into(&x, &mut all[..]);
         all[..self.rank()].iter().sum()
     }
 
@@ -89,6 +106,8 @@ impl Comm {
     }
 
     pub fn barrier(&self) {
-        self.world.barrier();
+        if let Some(w) = &self.world {
+            w.barrier();
+        }
     }
 }

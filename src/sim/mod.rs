@@ -318,11 +318,14 @@ impl Simulation {
         if self.stage == Stage::Dynamics {
             converged = true;
         }
+        // The end state, unless the last row and snapshot were already taken at this step.
         row = self.measure(comm);
-        if row.step != 0 {
+        if self.step % oc.timeseries_every != 0 {
             file.append_series(&row, comm)?;
         }
-        file.write_snapshot(&self.grains, self.step, self.time, comm)?;
+        if file.snapshots().last().map(|s| s.step) != Some(self.step) {
+            file.write_snapshot(&self.grains, self.step, self.time, comm)?;
+        }
         let wall = started.elapsed().as_secs_f64();
 
         let mut files = vec![h5_path.clone(), crate::io::xdmf::sidecar_path(&h5_path)];

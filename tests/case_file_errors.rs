@@ -1,0 +1,80 @@
+//! Bad case files are refused before any work, with a message naming the key, the value and what
+//! is allowed, and a non-zero exit.
+
+mod common;
+use common::*;
+
+const GOOD: &str = r#"
+[run]
+name = "t"
+[grains]
+count = 50
+[box]
+size = [0.005, 0.005, 0.005]
+"#;
+
+fn check_text(text: &str) -> (bool, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("case.toml");
+    std::fs::write(&p, text).unwrap();
+    let (ok, _out, err) = run_bin(&["check", p.to_str().unwrap()]);
+    (ok, err)
+}
+
+#[test]
+fn a_good_file_passes_check() {
+    let (ok, err) = check_text(GOOD);
+    assert!(ok, "{err}");
+}
+
+#[test]
+fn shipped_cases_pass_check() {
+    for f in std::fs::read_dir(root().join("cases")).unwrap() {
+        let p = f.unwrap().path();
+        if p.extension().is_some_and(|e| e == "toml") {
+            let (ok, _, err) = run_bin(&["check", p.to_str().unwrap()]);
+            assert!(ok, "{}: {err}", p.display());
+        }
+    }
+}
+
+#[test]
+fn each_bad_value_is_refused_with_key_value_and_range() {
+    // (replacement TOML, words the message must contain)
+    let cases: &[(&str, &[&str])] = &[
+        ("[grains]\ncount = 50\ncolour = 3\n", &["unknown field", "colour"]),
+        ("[grains]\ncount = \"many\"\n", &["count", "invalid type"]),
+        ("[grains]\ncount = 50\ndiameter = -1.0\n", &["grains.diameter", "-1", "> 0"]),
+        ("[grains]\ncount = 50\ndiameter = 0.0\n", &["grains.diameter", "0", "> 0"]),
+        ("[grains]\ncount = 50\npoisson_ratio = 0.5\n", &["grains.poisson_ratio", "0.5", "(0, 0.5)"]),
+        ("[grains]\ncount = 50\npoisson_ratio = 0.0\n", &["grains.poisson_ratio", "(0, 0.5)"]),
+        ("[grains]\ncount = 50\nfriction_deg = 90.0\n", &["grains.friction_deg", "90", "[0, 90)"]),
+        ("[grains]\ncount = 50\nfriction_deg = -1.0\n", &["grains.friction_deg", "[0, 90)"]),
+        ("[grains]\ncount = 50\nyoung_modulus = nan\n", &["grains.young_modulus", "NaN"]),
+        ("[grains]\ncount = 50\ndensity = inf\n", &["grains.density", "inf"]),
+        ("[grains]\ncount = 5000000\n", &["grains.count", "5000000", "too many grains"]),
+        ("[grains]\ncount = 50\n[dem]\ntime_step_safety = 1.5\n", &["dem.time_step_safety", "1.5", "(0, 1]"]),
+        ("[grains]\ncount = 50\n[dem]\ndamping = { model = \"viscous\", restitution = 1.2 }\n", &["dem.damping.restitution", "1.2"]),
+        ("[grains]\ncount = 50\n[dem]\ndamping = { model = \"sticky\" }\n", &["unknown variant", "sticky"]),
+        ("[grains]\ncount = 50\n[box.walls]\nz_max = { mode = \"servo\", stress = -10.0 }\n", &["box.walls.z_max.stress", "-10"]),
+        ("[grains]\ncount = 50\n[box.walls]\nz_max = { mode = \"servo\", stres = 10.0 }\n", &["stres"]),
+        ("[grains]\ncount = 50\n[protocol.stage]\nkind = \"compaction\"\n", &["protocol.stage.kind", "servo"]),
+    ];
+    for (text, words) in cases {
+        let full = format!("[run]\nname = \"t\"\n[box]\nsize = [0.005, 0.005, 0.005]\n{text}");
+        // Sections may repeat [box] above; TOML forbids that, so put box keys inline when needed.
+        let full = if text.contains("[box.walls]") { full.replace("[box]\nsize = [0.005, 0.005, 0.005]\n", "") } else { full };
+        let (ok, err) = check_text(&full);
+        assert!(!ok, "accepted a bad file:\n{full}");
+        for w in *words {
+            assert!(err.contains(w), "message for\n{full}\nlacks `{w}`: {err}");
+        }
+    }
+}
+
+#[test]
+fn missing_file_is_a_clear_error() {
+    let (ok, _, err) = run_bin(&["check", "/nonexistent/case.toml"]);
+    assert!(!ok);
+    assert!(err.contains("/nonexistent/case.toml"), "{err}");
+}

@@ -1,0 +1,95 @@
+//! Shared set-up for the DEM validation tests: the SAP bead material and a small world that owns all
+//! state and steps it with a one-process communicator.
+#![allow(dead_code)]
+
+use nalgebra::Vector3;
+use swell_hpc::case::{DampingSpec, WallSpec};
+use swell_hpc::dem::material::Material;
+use swell_hpc::dem::walls::ServoSettings;
+use swell_hpc::dem::{Contacts, DemParams, DemPipeline, Grains, StepReport, Walls};
+use swell_hpc::par::Comm;
+
+/// The paper's dry SAP bead: E = 10 kPa, nu = 0.3, rho = 1000 kg/m^3, radius 230 um.
+pub const R: f64 = 230e-6;
+pub const RHO: f64 = 1000.0;
+
+pub fn sap(friction: f64) -> Material {
+    Material { young: 10e3, poisson: 0.3, friction, density: RHO }
+}
+
+pub struct World {
+    pub g: Grains,
+    pub c: Contacts,
+    pub w: Walls,
+    pub p: DemParams,
+    pub pipe: DemPipeline,
+    pub comm: Comm,
+    pub last: StepReport,
+}
+
+impl World {
+    pub fn new(g: Grains, w: Walls, p: DemParams) -> Self {
+        Self { g, c: Contacts::default(), w, p, pipe: DemPipeline::default(), comm: Comm::local(), last: StepReport::default() }
+    }
+
+    pub fn step(&mut self) -> StepReport {
+        self.last = self.pipe.step(&mut self.g, &mut self.c, &mut self.w, &self.p, &self.comm).expect("finite step");
+        self.last
+    }
+}
+
+/// Walls all open: free space.
+pub fn open_walls() -> Walls {
+    Walls::new([WallSpec::Open; 6], [0.0; 3], [1.0; 3], ServoSettings::default())
+}
+
+/// Only a fixed floor at z = 0.
+pub fn floor_only() -> Walls {
+    let mut m = [WallSpec::Open; 6];
+    m[4] = WallSpec::Fixed;
+    Walls::new(m, [-1.0, -1.0, 0.0], [2.0, 2.0, 2.0], ServoSettings::default())
+}
+
+/// Parameters with one grain material, walls of the same material, time step `safety` x Rayleigh.
+pub fn params(mat: Material, damping: DampingSpec, safety: f64, gravity: Vector3<f64>) -> DemParams {
+    let dt = safety * swell_hpc::dem::timestep::critical(swell_hpc::case::CriticalStep::Rayleigh, R, RHO, mat.young, mat.poisson);
+    DemParams::new(vec![mat], mat, damping, dt, gravity, 0.1)
+}
+
+/// Hertz effective modulus of two SAP beads, or of a bead on a SAP wall: E / (2 (1 - nu^2)) [Pa].
+pub fn e_star_sap() -> f64 {
+    10e3 / (2.0 * (1.0 - 0.09))
+}
+
+/// Path of the built binary.
+pub fn bin() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_BIN_EXE_swell-hpc"))
+}
+
+/// Runs the binary with `args` (no mpirun); returns (exit success, stdout, stderr).
+pub fn run_bin(args: &[&str]) -> (bool, String, String) {
+    let out = std::process::Command::new(bin()).args(args).output().expect("run swell-hpc");
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// `mpirun` with the flags Open MPI needs as root and on a 2-core machine; `None` if not installed.
+pub fn mpirun(n: usize, args: &[&str]) -> Option<(bool, String, String)> {
+    let which = std::process::Command::new("sh").args(["-c", "command -v mpirun"]).output().ok()?;
+    if !which.status.success() {
+        return None;
+    }
+    let out = std::process::Command::new("mpirun")
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .args(["--oversubscribe", "-n", &n.to_string()])
+        .arg(bin())
+        .args(args)
+        .output()
+        .expect("run mpirun");
+    Some((out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned()))
+}
+
+/// Project root (for the shipped case files).
+pub fn root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
