@@ -198,8 +198,7 @@ impl DemPipeline {
             let v_rel = ball_ball::relative_velocity(&geo, &g.vel[i], &g.angvel[i], &g.vel[j], &g.angvel[j]);
             let m_star = if pp.damping_ratio > 0.0 { effective_mass(g.mass[i], g.mass[j]) } else { 0.0 };
             let f = contact::resolve(&geo, &v_rel, pp, m_star, &mut c.shear[k], dt);
-            let ft = f.force_i + geo.normal * f.normal_force; // tangential part
-            let arm = geo.normal.cross(&ft);
+            let arm = geo.normal.cross(&f.tangential);
             g.force[i] += f.force_i;
             g.force[j] -= f.force_i;
             g.torque[i] += arm * geo.lever_i;
@@ -219,9 +218,8 @@ impl DemPipeline {
             let pp = &p.wall_pair[g.material[i] as usize];
             let v_rel = ball_wall::relative_velocity(&geo, &g.vel[i], &g.angvel[i], &w.velocity_vector(wk));
             let f = contact::resolve(&geo, &v_rel, pp, g.mass[i], &mut c.wall_shear[k], dt);
-            let ft = f.force_i + geo.normal * f.normal_force;
             g.force[i] += f.force_i;
-            g.torque[i] += geo.normal.cross(&ft) * geo.lever_i;
+            g.torque[i] += geo.normal.cross(&f.tangential) * geo.lever_i;
             wall_force[wk] += f.normal_force;
             wall_force[6 + wk] += f.normal_stiffness;
             rep.wall_contacts += 1;

@@ -1,7 +1,6 @@
 //! Geometry of a sphere-sphere contact.
 
 use super::ContactGeometry;
-use crate::dem::material::effective_radius;
 use nalgebra::Vector3;
 
 /// Contact geometry of spheres (xi, ri) and (xj, rj), or `None` when they do not overlap.
@@ -21,7 +20,7 @@ pub fn geometry(xi: &Vector3<f64>, ri: f64, xj: &Vector3<f64>, rj: f64) -> Optio
         overlap,
         lever_i: ri - 0.5 * overlap,
         lever_j: rj - 0.5 * overlap,
-        r_star: effective_radius(ri, rj),
+        r_star: ri * rj / sum, // effective_radius for two finite spheres
     })
 }
 
@@ -48,7 +47,7 @@ mod tests {
         assert!((g.overlap - 0.5).abs() < 1e-15);
         assert_eq!(g.normal, Vector3::x());
         assert!((g.lever_i - 0.75).abs() < 1e-15);
-        assert!((g.r_star - 0.5).abs() < 1e-15);
+        assert!((g.r_star - crate::dem::material::effective_radius(1.0, 1.0)).abs() < 1e-15);
         assert!(geometry(&Vector3::zeros(), 1.0, &Vector3::new(2.0, 0.0, 0.0), 1.0).is_none());
     }
 

@@ -59,6 +59,8 @@ pub struct PairParams {
 pub struct ContactForce {
     /// Total force on body i [N].
     pub force_i: Vector3<f64>,
+    /// Tangential part of the force on body i [N].
+    pub tangential: Vector3<f64>,
     /// Total normal force magnitude, >= 0 [N].
     pub normal_force: f64,
     /// Normal tangent stiffness dF_n/d delta [N/m].
@@ -119,7 +121,10 @@ pub fn resolve(
     dt: f64,
 ) -> ContactForce {
     let n = &g.normal;
-    let (f_el, kn) = hertz_normal(p.e_star, g.r_star, g.overlap);
+    // Contact radius sqrt(R* delta), shared by the Hertz and Mindlin stiffnesses.
+    let a = (g.r_star * g.overlap).sqrt();
+    let kn = 2.0 * p.e_star * a;
+    let f_el = (2.0 / 3.0) * kn * g.overlap;
     let vn = v_rel.dot(n); // < 0 when approaching
     let mut fn_total = f_el;
     let mut ct = 0.0;
@@ -130,7 +135,7 @@ pub fn resolve(
     let mut energy = 0.4 * f_el * g.overlap;
     let mut ft = Vector3::zeros();
     if p.friction > 0.0 {
-        let kt = mindlin_stiffness(p.g_star, g.r_star, g.overlap);
+        let kt = 8.0 * p.g_star * a; // mindlin_stiffness with the shared contact radius
         let vt = v_rel - n * vn;
         let mut s = rotate_into_plane(*shear, n) + vt * (kt * dt);
         let limit = p.friction * fn_total;
@@ -154,7 +159,7 @@ pub fn resolve(
     } else {
         *shear = Vector3::zeros();
     }
-    ContactForce { force_i: ft - n * fn_total, normal_force: fn_total, normal_stiffness: kn, elastic_energy: energy }
+    ContactForce { force_i: ft - n * fn_total, tangential: ft, normal_force: fn_total, normal_stiffness: kn, elastic_energy: energy }
 }
 
 #[cfg(test)]
@@ -170,6 +175,20 @@ mod tests {
         assert!((f - 7.8564e-8).abs() / 7.8564e-8 < 1e-4, "{f}");
         // k = 2 E* sqrt(R* delta) = 2 * 5494.5 * sqrt(1.15e-10) = 0.117845 N/m; also = 1.5 F / delta.
         assert!((k - 1.5 * f / 1e-6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn resolve_uses_the_named_kernels() {
+        let p = PairParams { e_star: 5494.5, g_star: 1131.2, friction: 0.3, damping_ratio: 0.0 };
+        let g = ContactGeometry { normal: Vector3::z(), overlap: 2e-6, lever_i: 1e-4, lever_j: 1e-4, r_star: 1.15e-4 };
+        let mut shear = Vector3::zeros();
+        let dt = 1e-5;
+        let f = resolve(&g, &Vector3::new(1e-3, 0.0, 0.0), &p, 1e-8, &mut shear, dt);
+        let (fh, kh) = hertz_normal(p.e_star, g.r_star, g.overlap);
+        assert!((f.normal_force - fh).abs() < 1e-15 * fh);
+        assert!((f.normal_stiffness - kh).abs() < 1e-12 * kh);
+        let kt = mindlin_stiffness(p.g_star, g.r_star, g.overlap);
+        assert!((shear.x - kt * 1e-3 * dt).abs() < 1e-12 * shear.x.abs());
     }
 
     #[test]
