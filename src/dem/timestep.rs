@@ -29,9 +29,9 @@ mod tests {
     #[test]
     fn rayleigh_step_of_the_sap_bead() {
         // r = 230 um, rho = 1000, E = 10 kPa, nu = 0.3: G = 3846.15 Pa, sqrt(rho/G) = 0.509902,
-        // dt = pi * 230e-6 * 0.509902 / (0.04893 + 0.8766) = 3.98104e-4 s.
+        // pi * 230e-6 = 7.225663e-4, times 0.509902 = 3.684381e-4, over (0.04893 + 0.8766) = 3.980833e-4 s.
         let dt = critical(CriticalStep::Rayleigh, 230e-6, 1000.0, 10e3, 0.3);
-        assert!((dt - 3.98104e-4).abs() < 1e-8, "{dt}");
+        assert!((dt - 3.980833e-4).abs() < 1e-9, "{dt}");
         let dp = critical(CriticalStep::PWave, 230e-6, 1000.0, 10e3, 0.3);
         assert!((dp - 230e-6 * 0.1f64.sqrt()).abs() < 1e-15);
     }
