@@ -10,6 +10,10 @@
 //! text packings, summaries), with [`par`] (communicator and reductions) underneath. The binary
 //! (`src/main.rs`) holds no physics.
 
+// Units are written in brackets after each quantity (`/// Young's modulus [Pa]`); rustdoc would
+// read `[Pa]` as a link to an item named Pa, so that one lint is off.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 pub mod case;
 pub mod dem;
 pub mod io;

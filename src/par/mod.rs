@@ -6,7 +6,14 @@
 //! run many simulations in one process (MPI can be initialised only once per process); its
 //! reductions are the identity, which is exactly what an MPI reduction over one rank returns.
 
+pub mod exact_sum;
+pub mod slab;
+
+pub use exact_sum::ExactSum;
+pub use slab::Slabs;
+
 use mpi::collective::SystemOperation;
+use mpi::point_to_point::Status;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 
@@ -103,6 +110,120 @@ impl Comm {
         let mut v = [flag as u64];
         self.sum_u64_in_place(&mut v);
         v[0] > 0
+    }
+
+    /// Sums exact accumulators over all ranks, in place; afterwards every rank holds the same
+    /// bit-identical totals, whatever the split of the summands over ranks.
+    pub fn sum_exact(&self, sums: &mut [ExactSum]) {
+        let Some(w) = &self.world else { return };
+        let width = exact_sum::LIMBS + 1;
+        let mut send = Vec::with_capacity(sums.len() * width);
+        for s in sums.iter() {
+            send.extend_from_slice(&s.to_limbs());
+        }
+        let mut recv = vec![0i64; send.len()];
+        w.all_reduce_into(&send[..], &mut recv[..], SystemOperation::sum());
+        for (k, s) in sums.iter_mut().enumerate() {
+            *s = ExactSum::from_limbs(&recv[k * width..(k + 1) * width]);
+        }
+    }
+
+    /// Largest value of an integer over all ranks.
+    pub fn max_u64(&self, x: u64) -> u64 {
+        let Some(w) = &self.world else { return x };
+        let mut out = 0u64;
+        w.all_reduce_into(&x, &mut out, SystemOperation::max());
+        out
+    }
+
+    /// Exchanges variable-length buffers with the two neighbours of a chain of ranks: `down` goes to
+    /// rank - 1, `up` to rank + 1; returns what rank - 1 and rank + 1 sent here (empty at the ends).
+    /// Non-blocking point-to-point messages with the two neighbours only: the counts first, then the data.
+    pub fn exchange_chain(&self, down: &[f64], up: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let Some(w) = &self.world else { return (Vec::new(), Vec::new()) };
+        let (r, n) = (self.rank() as i32, self.size() as i32);
+        let (has_below, has_above) = (r > 0, r + 1 < n);
+        let (cd, cu) = (down.len() as u64, up.len() as u64);
+        let (mut nb, mut na) = (0u64, 0u64);
+        mpi::request::scope(|sc| {
+            let mut reqs = Vec::new();
+            if has_below {
+                reqs.push(w.process_at_rank(r - 1).immediate_send_with_tag(sc, &cd, 11));
+            }
+            if has_above {
+                reqs.push(w.process_at_rank(r + 1).immediate_send_with_tag(sc, &cu, 12));
+            }
+            let rb = has_below.then(|| w.process_at_rank(r - 1).immediate_receive_into_with_tag(sc, &mut nb, 12));
+            let ra = has_above.then(|| w.process_at_rank(r + 1).immediate_receive_into_with_tag(sc, &mut na, 11));
+            for q in reqs {
+                q.wait();
+            }
+            rb.map(|q| q.wait());
+            ra.map(|q| q.wait());
+        });
+        let mut below = vec![0f64; nb as usize];
+        let mut above = vec![0f64; na as usize];
+        self.exchange_chain_into(down, up, &mut below, &mut above);
+        (below, above)
+    }
+
+    /// As [`Comm::exchange_chain`], with receive sizes known to both sides (the per-step ghost update).
+    pub fn exchange_chain_into(&self, down: &[f64], up: &[f64], below: &mut [f64], above: &mut [f64]) {
+        let Some(w) = &self.world else { return };
+        let (r, n) = (self.rank() as i32, self.size() as i32);
+        let (has_below, has_above) = (r > 0, r + 1 < n);
+        mpi::request::scope(|sc| {
+            let mut sends = Vec::new();
+            if has_below {
+                sends.push(w.process_at_rank(r - 1).immediate_send_with_tag(sc, down, 21));
+            }
+            if has_above {
+                sends.push(w.process_at_rank(r + 1).immediate_send_with_tag(sc, up, 22));
+            }
+            let rb = has_below.then(|| w.process_at_rank(r - 1).immediate_receive_into_with_tag(sc, below, 22));
+            let ra = has_above.then(|| w.process_at_rank(r + 1).immediate_receive_into_with_tag(sc, above, 21));
+            for q in sends {
+                q.wait();
+            }
+            let _: Option<Status> = rb.map(|q| q.wait());
+            let _: Option<Status> = ra.map(|q| q.wait());
+        });
+    }
+
+    /// Gathers every rank's buffer on rank 0 (in rank order); other ranks get an empty vector.
+    /// For end-of-run output only, not for the step.
+    pub fn gather_to_root(&self, mine: &[f64]) -> Vec<Vec<f64>> {
+        let Some(w) = &self.world else { return vec![mine.to_vec()] };
+        if self.is_root() {
+            let mut all = vec![mine.to_vec()];
+            for k in 1..self.size() {
+                let (v, _) = w.process_at_rank(k as i32).receive_vec_with_tag::<f64>(31);
+                all.push(v);
+            }
+            all
+        } else {
+            w.process_at_rank(0).send_with_tag(mine, 31);
+            Vec::new()
+        }
+    }
+
+    /// Broadcasts rank 0's bytes to all ranks.
+    pub fn broadcast_bytes(&self, bytes: &mut Vec<u8>) {
+        let Some(w) = &self.world else { return };
+        let root = w.process_at_rank(0);
+        let mut len = bytes.len() as u64;
+        root.broadcast_into(&mut len);
+        bytes.resize(len as usize, 0);
+        root.broadcast_into(&mut bytes[..]);
+    }
+
+    /// Ends every rank of the job at once with `code` (MPI_Abort): the way a rank that failed alone
+    /// stops the others instead of leaving them waiting in a collective. Without MPI, exits.
+    pub fn abort(&self, code: i32) -> ! {
+        match &self.world {
+            Some(w) => w.abort(code),
+            None => std::process::exit(code),
+        }
     }
 
     pub fn barrier(&self) {
