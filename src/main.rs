@@ -8,10 +8,6 @@ use swell_hpc::case::Case;
 use swell_hpc::par::Comm;
 use swell_hpc::sim::{Progress, RunOptions, Simulation};
 
-/// Ranks this build runs on. The DEM is not yet decomposed over ranks; a run on more would repeat the
-/// same work N times, so it is refused.
-const MAX_RANKS: usize = 1;
-
 #[derive(Parser, Debug)]
 #[command(name = "swell-hpc", version, about = "Unsaturated flow in deforming packings of swelling grains (DEM + pore units + IMPES)")]
 #[command(args_conflicts_with_subcommands = true)]
@@ -68,6 +64,12 @@ fn main() -> ExitCode {
     let code = match dispatch(cli, &comm) {
         Ok(()) => ExitCode::SUCCESS,
         Err(msg) => {
+            if comm.size() > 1 {
+                // This rank may have failed alone (a file only it reads, a non-finite force in its slab,
+                // a failed write): the others would wait for it in the next collective. Stop them all.
+                eprintln!("swell-hpc: error on rank {} of {}: {msg}", comm.rank(), comm.size());
+                comm.abort(1);
+            }
             eprintln!("swell-hpc: error: {msg}");
             ExitCode::from(1)
         }
@@ -104,7 +106,6 @@ fn dispatch(cli: Cli, comm: &Comm) -> Result<(), String> {
             Ok(())
         }
         Some(Command::Bench { case, steps, out }) => {
-            refuse_ranks(comm)?;
             let mut c = load(&case)?;
             c.run.max_steps = steps;
             c.output.timeseries_every = steps.max(1);
@@ -123,30 +124,19 @@ fn run_args(args: RunArgs, comm: &Comm) -> Result<(), String> {
         return Err("no case file given; usage: swell-hpc CASE.toml [--out DIR] (see --help)".into());
     };
     let c = load(&case)?;
-    refuse_ranks(comm)?;
     run_case(c, args.out, args.timings, comm, "run")
-}
-
-fn refuse_ranks(comm: &Comm) -> Result<(), String> {
-    if comm.size() > MAX_RANKS {
-        return Err(format!(
-            "this build runs on {MAX_RANKS} rank, but {} were started; the DEM is not yet decomposed over ranks, \
-             so more ranks would only repeat the same work. Run with `mpirun -n 1` or without mpirun.",
-            comm.size()
-        ));
-    }
-    Ok(())
 }
 
 fn run_case(case: Case, out: Option<PathBuf>, timings: bool, comm: &Comm, what: &str) -> Result<(), String> {
     let root = comm.is_root();
     let out_dir = out.unwrap_or_else(|| case.output.dir.clone());
     let mut sim = Simulation::from_case(&case, comm).map_err(|e| e.to_string())?;
+    let grains = comm.sum(sim.grains.owned as f64); // collective: outside the rank-0 block
     if root {
         eprintln!(
             "swell-hpc {what}: case `{}`, {} grains on {} rank(s), dt = {:.4e} s ({:.3} of the critical {:.4e} s), output in {}",
             case.run.name,
-            sim.grains.len(),
+            grains,
             comm.size(),
             sim.params.dt,
             sim.params.dt / sim.critical_dt,

@@ -93,22 +93,6 @@ fn same_case_same_result() {
 }
 
 #[test]
-fn runs_under_mpirun_on_one_rank_and_refuses_two() {
-    let dir = tempfile::tempdir().unwrap();
-    let case = write_case(dir.path(), &GAS.replace("max_steps = 600", "max_steps = 50"));
-    let out = dir.path().join("mpi1");
-    let Some((ok, _, err)) = mpirun(1, &[case.to_str().unwrap(), "--out", out.to_str().unwrap()]) else {
-        panic!("mpirun is not installed: run jobs/install-deps.sh");
-    };
-    assert!(ok, "{err}");
-    assert!(out.join("summary.json").exists());
-    let (ok, _, err) = mpirun(2, &[case.to_str().unwrap(), "--out", dir.path().join("mpi2").to_str().unwrap()]).unwrap();
-    assert!(!ok, "two ranks must be refused");
-    assert!(err.contains("runs on 1 rank") && err.contains("2 were started"), "{err}");
-    assert!(!dir.path().join("mpi2/summary.json").exists(), "nothing was run");
-}
-
-#[test]
 fn info_prints_derived_quantities() {
     let (ok, out, err) = run_bin(&["info", root().join("cases/dry-packing.toml").to_str().unwrap()]);
     assert!(ok, "{err}");

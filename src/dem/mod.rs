@@ -19,6 +19,7 @@
 pub mod contact;
 pub mod contacts;
 pub mod grains;
+pub mod halo;
 pub mod material;
 pub mod neighbor;
 pub mod packing;
@@ -39,6 +40,8 @@ pub enum DemError {
     NonFinite { id: u64, step: u64, pos: [f64; 3], vel: [f64; 3] },
     #[error("packing file {path}, line {line}: {message}")]
     PackingFile { path: String, line: usize, message: String },
+    #[error("the slabs of {ranks} ranks are thinner than the interaction range {range:.3e} m (largest diameter plus skin); run on fewer ranks")]
+    SlabTooThin { ranks: usize, range: f64 },
     #[error("random placement: placed only {placed} of {wanted} grains without overlap after {attempts} attempts")]
     Placement { placed: usize, wanted: usize, attempts: u64 },
 }

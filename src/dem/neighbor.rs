@@ -10,8 +10,15 @@
 //! skin / 2 (dr = growth of the radius since the build). The skin is a fraction of the current
 //! largest diameter, so it grows with swelling grains, and so does the cell edge.
 //!
+//! Canonical pair order: every pair is stored with the smaller global id first and the list is
+//! sorted by (id_i, id_j). The force loop then adds the contributions to a grain in increasing
+//! order of its partners' ids whatever the local numbering, the rank count or the rebuild
+//! schedule, which makes the forces, and so the trajectories, bit-identical on 1 and N ranks.
+//! Pairs of two ghosts are left out: no rank needs their force.
+//!
 //! History carry-over: the tangential force of every touching pair and grain-wall contact is kept
-//! across a rebuild, keyed by the grains' global ids, so it survives any reordering of grains.
+//! across a rebuild in a [`History`] keyed by global ids, so it survives any reordering of grains
+//! and their migration between ranks.
 
 use super::contacts::Contacts;
 use super::grains::Grains;
@@ -19,19 +26,83 @@ use super::walls::Walls;
 use nalgebra::Vector3;
 use rustc_hash::FxHashMap;
 
+/// Tangential-force history keyed by global ids: pairs by (smaller id, larger id), oriented as the
+/// force on the smaller id; wall contacts by (grain id, wall).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct History {
+    pub pairs: FxHashMap<(u64, u64), Vector3<f64>>,
+    pub walls: FxHashMap<(u64, u8), Vector3<f64>>,
+}
+
+impl History {
+    /// The non-zero histories of the current lists.
+    pub fn collect(c: &Contacts, g: &Grains) -> Self {
+        let mut h = History::default();
+        for p in 0..c.pair_i.len() {
+            if c.shear[p] != Vector3::zeros() {
+                h.pairs.insert((g.id[c.pair_i[p] as usize], g.id[c.pair_j[p] as usize]), c.shear[p]);
+            }
+        }
+        for p in 0..c.wall_grain.len() {
+            if c.wall_shear[p] != Vector3::zeros() {
+                h.walls.insert((g.id[c.wall_grain[p] as usize], c.wall_id[p]), c.wall_shear[p]);
+            }
+        }
+        h
+    }
+
+    /// Appends the histories that involve grain `id` to `buf` as records
+    /// (kind 0 = pair: a, b, sx, sy, sz; kind 1 = wall: grain, wall, sx, sy, sz), ids as bits.
+    pub fn pack_for(&self, ids: &rustc_hash::FxHashSet<u64>, buf: &mut Vec<f64>) {
+        let mut n = 0u64;
+        let at = buf.len();
+        buf.push(0.0);
+        let mut pairs: Vec<_> = self.pairs.iter().filter(|((a, b), _)| ids.contains(a) || ids.contains(b)).collect();
+        pairs.sort_by_key(|(k, _)| **k);
+        for ((a, b), s) in pairs {
+            buf.extend_from_slice(&[0.0, f64::from_bits(*a), f64::from_bits(*b), s.x, s.y, s.z]);
+            n += 1;
+        }
+        let mut walls: Vec<_> = self.walls.iter().filter(|((a, _), _)| ids.contains(a)).collect();
+        walls.sort_by_key(|(k, _)| **k);
+        for ((a, w), s) in walls {
+            buf.extend_from_slice(&[1.0, f64::from_bits(*a), *w as f64, s.x, s.y, s.z]);
+            n += 1;
+        }
+        buf[at] = n as f64;
+    }
+
+    /// Reads records written by [`History::pack_for`] starting at `buf[0]`; returns the numbers used.
+    pub fn unpack(&mut self, buf: &[f64]) -> usize {
+        let n = buf[0] as usize;
+        for k in 0..n {
+            let r = &buf[1 + 6 * k..7 + 6 * k];
+            let s = Vector3::new(r[3], r[4], r[5]);
+            if r[0] == 0.0 {
+                self.pairs.entry((r[1].to_bits(), r[2].to_bits())).or_insert(s);
+            } else {
+                self.walls.entry((r[1].to_bits(), r[2] as u8)).or_insert(s);
+            }
+        }
+        1 + 6 * n
+    }
+}
+
 /// Scratch memory of the cell list.
 #[derive(Debug, Default)]
 pub struct NeighborSearch {
     cell_start: Vec<u32>,
     cell_grains: Vec<u32>,
     grain_cell: Vec<u32>,
-    history: FxHashMap<(u64, u64), Vector3<f64>>,
+    partners: Vec<(u64, u32)>,
+    order: Vec<u32>,
 }
 
 impl NeighborSearch {
-    /// Whether the list in `c` may have missed a contact (see the module doc).
+    /// Whether the list in `c` may have missed a contact of an owned grain (see the module doc).
+    /// Each rank checks its owned grains; the decision is reduced over ranks by the caller.
     pub fn needs_rebuild(c: &Contacts, g: &Grains, w: &Walls) -> bool {
-        if c.ref_pos.len() != g.len() {
+        if c.ref_pos.len() != g.owned {
             return true;
         }
         let half = 0.5 * c.skin;
@@ -40,7 +111,7 @@ impl NeighborSearch {
                 return true;
             }
         }
-        for i in 0..g.len() {
+        for i in 0..g.owned {
             let dr = (g.radius[i] - c.ref_radius[i]).max(0.0);
             if dr > half {
                 return true;
@@ -53,27 +124,11 @@ impl NeighborSearch {
         false
     }
 
-    /// Rebuilds the candidate lists with a skin of `skin_fraction` times the largest diameter.
-    pub fn rebuild(&mut self, c: &mut Contacts, g: &Grains, w: &Walls, skin_fraction: f64) {
+    /// Rebuilds the candidate lists over owned and ghost grains with the given `skin` [m] (the same on
+    /// every rank), taking tangential histories from `history`.
+    pub fn rebuild(&mut self, c: &mut Contacts, g: &Grains, w: &Walls, skin: f64, history: &History) {
         let n = g.len();
-        // Keep the history of touching pairs, keyed by ordered global ids (local indices are those of
-        // the last build: grains are reordered or migrated only right before a rebuild).
-        self.history.clear();
-        for p in 0..c.pair_i.len() {
-            if c.shear[p] != Vector3::zeros() {
-                let (a, b) = (g.id[c.pair_i[p] as usize], g.id[c.pair_j[p] as usize]);
-                self.history.insert(key(a, b), if a < b { c.shear[p] } else { -c.shear[p] });
-            }
-        }
-        let mut wall_history: FxHashMap<(u64, u8), Vector3<f64>> = FxHashMap::default();
-        for p in 0..c.wall_grain.len() {
-            if c.wall_shear[p] != Vector3::zeros() {
-                wall_history.insert((g.id[c.wall_grain[p] as usize], c.wall_id[p]), c.wall_shear[p]);
-            }
-        }
-
-        let r_max = g.max_radius();
-        let skin = skin_fraction * 2.0 * r_max;
+        let owned = g.owned;
         c.skin = skin;
         c.pair_i.clear();
         c.pair_j.clear();
@@ -81,13 +136,16 @@ impl NeighborSearch {
         c.wall_grain.clear();
         c.wall_id.clear();
         c.wall_shear.clear();
-        c.ref_pos.clone_from(&g.pos);
-        c.ref_radius.clone_from(&g.radius);
+        c.ref_pos.clear();
+        c.ref_pos.extend_from_slice(&g.pos[..owned]);
+        c.ref_radius.clear();
+        c.ref_radius.extend_from_slice(&g.radius[..owned]);
         c.ref_walls = w.position;
         c.rebuilds += 1;
         if n == 0 {
             return;
         }
+        let r_max = g.radius.iter().copied().fold(0.0, f64::max);
 
         // Grid over the grains' bounding box.
         let mut lo = Vector3::repeat(f64::INFINITY);
@@ -136,10 +194,16 @@ impl NeighborSearch {
             fill[cidx] += 1;
         }
 
-        for i in 0..n {
-            let xi = g.pos[i];
-            let ri = g.radius[i];
+        // Grains in increasing id order; each takes the partners with larger ids, sorted by id, so the
+        // list comes out sorted by (id_i, id_j).
+        self.order.clear();
+        self.order.extend(0..n as u32);
+        self.order.sort_unstable_by_key(|&i| g.id[i as usize]);
+        for &i in &self.order {
+            let i = i as usize;
+            let (xi, ri, idi) = (g.pos[i], g.radius[i], g.id[i]);
             let ci = cell_of(&xi);
+            self.partners.clear();
             for dz in -1i64..=1 {
                 let z = ci[2] as i64 + dz;
                 if z < 0 || z >= dims[2] as i64 {
@@ -159,24 +223,26 @@ impl NeighborSearch {
                         let (s, e) = (self.cell_start[cidx] as usize, self.cell_start[cidx + 1] as usize);
                         for &j in &self.cell_grains[s..e] {
                             let j = j as usize;
-                            if j <= i {
+                            if g.id[j] <= idi || (i >= owned && j >= owned) {
                                 continue;
                             }
                             let reach = ri + g.radius[j] + skin;
                             if (g.pos[j] - xi).norm_squared() < reach * reach {
-                                c.pair_i.push(i as u32);
-                                c.pair_j.push(j as u32);
-                                let (a, b) = (g.id[i], g.id[j]);
-                                let s = self.history.get(&key(a, b)).map_or(Vector3::zeros(), |&v| if a < b { v } else { -v });
-                                c.shear.push(s);
+                                self.partners.push((g.id[j], j as u32));
                             }
                         }
                     }
                 }
             }
+            self.partners.sort_unstable();
+            for &(idj, j) in &self.partners {
+                c.pair_i.push(i as u32);
+                c.pair_j.push(j);
+                c.shear.push(history.pairs.get(&(idi, idj)).copied().unwrap_or_else(Vector3::zeros));
+            }
         }
 
-        for i in 0..n {
+        for i in 0..owned {
             for k in 0..6 {
                 if !w.is_active(k) {
                     continue;
@@ -185,18 +251,10 @@ impl NeighborSearch {
                 if dist < g.radius[i] + skin {
                     c.wall_grain.push(i as u32);
                     c.wall_id.push(k as u8);
-                    c.wall_shear.push(wall_history.get(&(g.id[i], k as u8)).copied().unwrap_or_else(Vector3::zeros));
+                    c.wall_shear.push(history.walls.get(&(g.id[i], k as u8)).copied().unwrap_or_else(Vector3::zeros));
                 }
             }
         }
-    }
-}
-
-fn key(a: u64, b: u64) -> (u64, u64) {
-    if a < b {
-        (a, b)
-    } else {
-        (b, a)
     }
 }
 
@@ -237,7 +295,14 @@ mod tests {
             let g = random_grains(700, seed, spread);
             let w = Walls::new([WallSpec::Open; 6], [0.0; 3], [1.0; 3], ServoSettings::default());
             let mut c = Contacts::default();
-            NeighborSearch::default().rebuild(&mut c, &g, &w, 0.1);
+            NeighborSearch::default().rebuild(&mut c, &g, &w, 0.1 * 2.0 * g.max_radius(), &History::default());
+            for p in 0..c.pair_i.len() {
+                assert!(g.id[c.pair_i[p] as usize] < g.id[c.pair_j[p] as usize], "canonical orientation");
+                if p > 0 {
+                    let prev = (g.id[c.pair_i[p - 1] as usize], g.id[c.pair_j[p - 1] as usize]);
+                    assert!(prev < (g.id[c.pair_i[p] as usize], g.id[c.pair_j[p] as usize]), "sorted by ids");
+                }
+            }
             let mut got: Vec<(u32, u32)> = c.pair_i.iter().zip(&c.pair_j).map(|(&a, &b)| (a.min(b), a.max(b))).collect();
             got.sort();
             assert_eq!(got, brute_force_pairs(&g, c.skin));
@@ -249,7 +314,7 @@ mod tests {
         let mut g = random_grains(50, 3, 0.0);
         let w = Walls::new([WallSpec::Open; 6], [0.0; 3], [1.0; 3], ServoSettings::default());
         let mut c = Contacts::default();
-        NeighborSearch::default().rebuild(&mut c, &g, &w, 0.1);
+        NeighborSearch::default().rebuild(&mut c, &g, &w, 0.1 * 2.0 * g.max_radius(), &History::default());
         assert!(!NeighborSearch::needs_rebuild(&c, &g, &w));
         let half = 0.5 * c.skin;
         g.radius[7] += 0.6 * half;

@@ -4,12 +4,13 @@ use super::contact::{self, ball_ball, ball_wall, restitution, PairParams};
 use super::contacts::Contacts;
 use super::grains::{sphere_volume, Grains};
 use super::material::{effective_mass, effective_modulus, effective_shear_modulus, pair_friction, Material};
-use super::neighbor::NeighborSearch;
+use super::halo::{self, HaloLists};
+use super::neighbor::{History, NeighborSearch};
 use super::volume::{cap_volume, lens_volume};
 use super::walls::Walls;
 use super::DemError;
 use crate::case::DampingSpec;
-use crate::par::Comm;
+use crate::par::{Comm, ExactSum, Slabs};
 use nalgebra::Vector3;
 use std::time::Instant;
 
@@ -75,16 +76,19 @@ impl DemParams {
 /// What one step measured on this rank (sums are local; reduce over ranks where needed).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepReport {
-    /// Touching grain-grain pairs.
+    /// Touching grain-grain pairs whose smaller-id grain is owned here (so each pair counts once
+    /// over all ranks).
     pub contacts: u64,
-    /// Touching grain-wall pairs.
+    /// Touching contacts of owned grains with walls.
     pub wall_contacts: u64,
-    /// Sum of the magnitudes of all contact forces [N].
+    /// Sum of the magnitudes of the contact forces counted here [N] (local, for diagnostics).
     pub contact_force_sum: f64,
-    /// Elastic energy stored in all contacts [J].
+    /// Elastic energy of the contacts of owned grains, half of each pair to each grain [J] (local).
     pub elastic_energy: f64,
     /// Whether the neighbour list was rebuilt in this step.
     pub rebuilt: bool,
+    /// Whether some rank asked to stop (a signal), reduced over ranks in this step.
+    pub stop: bool,
 }
 
 /// Accumulated wall-clock time per stage [s].
@@ -92,13 +96,37 @@ pub struct StepReport {
 pub struct StageTimes {
     pub integrate: f64,
     pub walls: f64,
+    /// Ghost updates, the global rebuild decision, migration and borders.
+    pub halo: f64,
     pub neighbor: f64,
     pub forces: f64,
     pub reduce: f64,
 }
 
-/// The DEM stage: scratch memory and timers only; all state is passed in.
-#[derive(Debug, Default)]
+/// Per-grain results of the last force evaluation, each summed in canonical (partner-id) order, so
+/// that the global sums taken from them do not depend on the rank count.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PerGrain {
+    /// Magnitudes of the contact forces attributed to the grain [N]: a pair's to its smaller-id
+    /// grain, a wall contact's to its grain.
+    pub contact_force: Vec<f64>,
+    /// Elastic contact energy [J]: half of each pair's, all of each wall contact's.
+    pub energy: Vec<f64>,
+}
+
+/// Counters of the distribution.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct HaloCounters {
+    /// Grains that migrated into this rank.
+    pub migrations_in: u64,
+    /// Slab re-balances.
+    pub rebalances: u64,
+    /// Ghosts held after the last rebuild.
+    pub ghosts: u64,
+}
+
+/// The DEM stage: scratch memory, the slab decomposition and timers; the physical state is passed in.
+#[derive(Debug)]
 pub struct DemPipeline {
     search: NeighborSearch,
     /// Whether forces exist for the current state (false before the first step or after a change).
@@ -109,24 +137,101 @@ pub struct DemPipeline {
     pub steps: u64,
     /// Report of the last force evaluation.
     pub last: StepReport,
+    /// Slab decomposition, set at the first rebuild and re-balanced when needed.
+    pub slabs: Option<Slabs>,
+    /// Axis of the slab cut (0 = x, 1 = y, 2 = z).
+    pub axis: usize,
+    /// Re-balance when the largest rank holds more than this times the mean number of grains.
+    pub rebalance_above: f64,
+    halo: HaloLists,
+    halo_buf: [Vec<f64>; 4],
+    /// Per-grain sums of the last force evaluation (owned grains first, as in `Grains`).
+    pub per_grain: PerGrain,
+    /// Distribution counters.
+    pub counters: HaloCounters,
+    wall_sums: Vec<ExactSum>,
+    /// Rebuild at the next step whatever the displacements say (after a restart).
+    force_rebuild: bool,
+}
+
+impl Default for DemPipeline {
+    fn default() -> Self {
+        Self::new(2)
+    }
 }
 
 impl DemPipeline {
+    /// A pipeline that cuts the box into slabs along `axis`.
+    pub fn new(axis: usize) -> Self {
+        Self {
+            search: NeighborSearch::default(),
+            primed: false,
+            times: StageTimes::default(),
+            steps: 0,
+            last: StepReport::default(),
+            slabs: None,
+            axis,
+            rebalance_above: 1.05,
+            halo: HaloLists::default(),
+            halo_buf: Default::default(),
+            per_grain: PerGrain::default(),
+            counters: HaloCounters::default(),
+            wall_sums: vec![ExactSum::default(); 12],
+            force_rebuild: false,
+        }
+    }
+
     /// Forgets the forces, so that the next step re-evaluates them first (after the state was changed
-    /// from outside: grains added, friction changed, restart).
+    /// from outside: grains added, friction changed).
     pub fn invalidate(&mut self) {
         self.primed = false;
     }
 
+    /// Marks the stored forces as valid for the current state (after a restart, whose checkpoint holds
+    /// the forces of the step it was written at), so that the next step does not evaluate them
+    /// again; the neighbour list and the ghosts are rebuilt at that step.
+    pub fn resume(&mut self, last: StepReport) {
+        self.primed = true;
+        self.last = last;
+        self.slabs = None;
+        self.force_rebuild = true;
+    }
+
+    /// Builds the distribution and the neighbour list and evaluates the forces of the current state,
+    /// unless that was already done (collective). Measurements taken before the first step need it.
+    pub fn prime(&mut self, g: &mut Grains, c: &mut Contacts, w: &mut Walls, p: &DemParams, comm: &Comm) -> Result<(), DemError> {
+        if !self.primed {
+            self.rebuild_all(g, c, w, p, comm)?;
+            self.last = self.evaluate_forces(g, c, w, p, comm);
+            self.primed = true;
+            self.force_rebuild = false;
+        }
+        Ok(())
+    }
+
     /// Advances the state by one time step `p.dt` (velocity Verlet):
-    /// kick (half), drift, move walls, refresh the neighbour list, evaluate forces, reduce the wall
-    /// forces over ranks, kick (half).
+    /// half kick and drift of the owned grains, walls, ghost update, neighbour list (rebuilt with
+    /// migration and new ghosts when any rank needs it), forces, reduction of the wall forces, half kick.
+    /// `stop` is this rank's request to stop (a signal); the step reduces it over ranks.
     pub fn step(&mut self, g: &mut Grains, c: &mut Contacts, w: &mut Walls, p: &DemParams, comm: &Comm) -> Result<StepReport, DemError> {
-        self.prime(g, c, w, p, comm);
+        self.step_flagged(g, c, w, p, comm, false)
+    }
+
+    /// [`DemPipeline::step`] with this rank's stop request.
+    pub fn step_flagged(
+        &mut self,
+        g: &mut Grains,
+        c: &mut Contacts,
+        w: &mut Walls,
+        p: &DemParams,
+        comm: &Comm,
+        stop: bool,
+    ) -> Result<StepReport, DemError> {
+        self.prime(g, c, w, p, comm)?;
         let dt = p.dt;
         let t0 = Instant::now();
         kick(g, p, 0.5 * dt);
-        for i in 0..g.len() {
+        for i in 0..g.owned {
             let v = g.vel[i];
             g.pos[i] += v * dt;
         }
@@ -137,9 +242,18 @@ impl DemPipeline {
         self.times.integrate += (t1 - t0).as_secs_f64();
         self.times.walls += (t2 - t1).as_secs_f64();
 
-        let rebuilt = self.refresh_neighbors(g, c, w, p, false);
+        halo::forward(g, &self.halo, comm, &mut self.halo_buf);
+        let local = self.force_rebuild || NeighborSearch::needs_rebuild(c, g, w);
+        let flags = comm.max_u64(local as u64 | (stop as u64) << 1);
+        self.times.halo += t2.elapsed().as_secs_f64();
+        let rebuilt = flags & 1 != 0;
+        if rebuilt {
+            self.rebuild_all(g, c, w, p, comm)?;
+            self.force_rebuild = false;
+        }
         let mut report = self.evaluate_forces(g, c, w, p, comm);
         report.rebuilt = rebuilt;
+        report.stop = flags & 2 != 0;
 
         let t3 = Instant::now();
         let check = kick(g, p, 0.5 * dt);
@@ -158,24 +272,43 @@ impl DemPipeline {
         Ok(report)
     }
 
-    /// Builds the neighbour list and evaluates the forces of the current state, unless that was
-    /// already done (collective). Measurements taken before the first step need it.
-    pub fn prime(&mut self, g: &mut Grains, c: &mut Contacts, w: &mut Walls, p: &DemParams, comm: &Comm) {
-        if !self.primed {
-            self.refresh_neighbors(g, c, w, p, true);
-            self.last = self.evaluate_forces(g, c, w, p, comm);
-            self.primed = true;
-        }
-    }
-
-    fn refresh_neighbors(&mut self, g: &Grains, c: &mut Contacts, w: &Walls, p: &DemParams, force: bool) -> bool {
+    /// Histories out, migration (and re-balance), ghosts in, neighbour list. Collective.
+    fn rebuild_all(&mut self, g: &mut Grains, c: &mut Contacts, w: &Walls, p: &DemParams, comm: &Comm) -> Result<(), DemError> {
         let t = Instant::now();
-        let rebuild = force || NeighborSearch::needs_rebuild(c, g, w);
-        if rebuild {
-            self.search.rebuild(c, g, w, p.skin_fraction);
+        let mut history = History::collect(c, g);
+        g.clear_ghosts();
+        let axis = self.axis;
+        let mut slabs = match self.slabs.take() {
+            Some(s) if s.bounds.len() == comm.size() + 1 => s,
+            _ => {
+                self.counters.rebalances += 1;
+                Slabs::balanced(axis, &coords(g, axis), comm)
+            }
+        };
+        self.counters.migrations_in += halo::migrate(g, &mut history, &slabs, comm);
+        if comm.size() > 1 {
+            let mut counts = [g.owned as f64, g.owned as f64];
+            comm.sum_in_place(&mut counts[..1]);
+            comm.max_in_place(&mut counts[1..]);
+            let mean = counts[0] / comm.size() as f64;
+            if counts[1] > self.rebalance_above * mean {
+                slabs = Slabs::balanced(axis, &coords(g, axis), comm);
+                self.counters.rebalances += 1;
+                self.counters.migrations_in += halo::migrate(g, &mut history, &slabs, comm);
+            }
         }
-        self.times.neighbor += t.elapsed().as_secs_f64();
-        rebuild
+        let mut r_max = [g.max_radius()];
+        comm.max_in_place(&mut r_max);
+        let skin = p.skin_fraction * 2.0 * r_max[0];
+        let range = 2.0 * r_max[0] + skin;
+        self.halo = halo::borders(g, &slabs, range, comm)?;
+        self.counters.ghosts = (g.len() - g.owned) as u64;
+        self.slabs = Some(slabs);
+        let t1 = Instant::now();
+        self.times.halo += (t1 - t).as_secs_f64();
+        self.search.rebuild(c, g, w, skin, &history);
+        self.times.neighbor += t1.elapsed().as_secs_f64();
+        Ok(())
     }
 
     /// Contact and gravity forces for the current positions and (half-step) velocities.
@@ -183,11 +316,19 @@ impl DemPipeline {
         let t = Instant::now();
         let dt = p.dt;
         let nmat = p.materials.len();
+        let owned = g.owned;
         let mut rep = StepReport::default();
         for i in 0..g.len() {
-            g.force[i] = p.gravity * g.mass[i];
+            g.force[i] = if i < owned { p.gravity * g.mass[i] } else { Vector3::zeros() };
             g.torque[i] = Vector3::zeros();
         }
+        let pg = &mut self.per_grain;
+        pg.contact_force.clear();
+        pg.contact_force.resize(g.len(), 0.0);
+        pg.energy.clear();
+        pg.energy.resize(g.len(), 0.0);
+        // Pairs in canonical order (smaller id first, sorted): each grain receives its contributions
+        // in increasing order of partner id, on any number of ranks.
         for k in 0..c.pair_i.len() {
             let (i, j) = (c.pair_i[k] as usize, c.pair_j[k] as usize);
             let Some(geo) = ball_ball::geometry(&g.pos[i], g.radius[i], &g.pos[j], g.radius[j]) else {
@@ -203,11 +344,18 @@ impl DemPipeline {
             g.force[j] -= f.force_i;
             g.torque[i] += arm * geo.lever_i;
             g.torque[j] += arm * geo.lever_j;
-            rep.contacts += 1;
-            rep.contact_force_sum += f.force_i.norm();
-            rep.elastic_energy += f.elastic_energy;
+            let mag = f.force_i.norm();
+            pg.contact_force[i] += mag;
+            pg.energy[i] += 0.5 * f.elastic_energy;
+            pg.energy[j] += 0.5 * f.elastic_energy;
+            if i < owned {
+                rep.contacts += 1;
+                rep.contact_force_sum += mag;
+            }
         }
-        let mut wall_force = [0.0f64; 12];
+        for s in self.wall_sums.iter_mut() {
+            *s = ExactSum::default();
+        }
         for k in 0..c.wall_grain.len() {
             let i = c.wall_grain[k] as usize;
             let wk = c.wall_id[k] as usize;
@@ -220,20 +368,30 @@ impl DemPipeline {
             let f = contact::resolve(&geo, &v_rel, pp, g.mass[i], &mut c.wall_shear[k], dt);
             g.force[i] += f.force_i;
             g.torque[i] += geo.normal.cross(&f.tangential) * geo.lever_i;
-            wall_force[wk] += f.normal_force;
-            wall_force[6 + wk] += f.normal_stiffness;
+            self.wall_sums[wk].add(f.normal_force);
+            self.wall_sums[6 + wk].add(f.normal_stiffness);
+            let mag = f.force_i.norm();
+            pg.contact_force[i] += mag;
+            pg.energy[i] += f.elastic_energy;
             rep.wall_contacts += 1;
-            rep.contact_force_sum += f.force_i.norm();
-            rep.elastic_energy += f.elastic_energy;
+            rep.contact_force_sum += mag;
         }
+        rep.elastic_energy = pg.energy[..owned].iter().sum();
         let t1 = Instant::now();
         self.times.forces += (t1 - t).as_secs_f64();
-        comm.sum_in_place(&mut wall_force);
-        w.force.copy_from_slice(&wall_force[..6]);
-        w.stiffness.copy_from_slice(&wall_force[6..]);
+        comm.sum_exact(&mut self.wall_sums);
+        for k in 0..6 {
+            w.force[k] = self.wall_sums[k].value();
+            w.stiffness[k] = self.wall_sums[6 + k].value();
+        }
         self.times.reduce += t1.elapsed().as_secs_f64();
         rep
     }
+}
+
+/// Coordinates of the owned grains along `axis` [m].
+fn coords(g: &Grains, axis: usize) -> Vec<f64> {
+    g.pos[..g.owned].iter().map(|x| x[axis]).collect()
 }
 
 /// Half kick v += h a, with local damping applied to the acceleration; returns a sum of the new
@@ -241,7 +399,7 @@ impl DemPipeline {
 fn kick(g: &mut Grains, p: &DemParams, h: f64) -> f64 {
     let lambda = p.local_damping;
     let mut check = 0.0;
-    for i in 0..g.len() {
+    for i in 0..g.owned {
         let mut f = g.force[i];
         let mut t = g.torque[i];
         if lambda > 0.0 {
@@ -275,7 +433,7 @@ pub fn box_extents(g: &Grains, w: &Walls, comm: &Comm) -> [f64; 3] {
     let mut fallback = [0.0; 3];
     if open_axis {
         let mut lohi = [f64::INFINITY; 6];
-        for i in 0..g.len() {
+        for i in 0..g.owned {
             for a in 0..3 {
                 lohi[a] = lohi[a].min(g.pos[i][a] - g.radius[i]);
                 lohi[3 + a] = lohi[3 + a].min(-(g.pos[i][a] + g.radius[i]));
@@ -291,28 +449,40 @@ pub fn box_extents(g: &Grains, w: &Walls, comm: &Comm) -> [f64; 3] {
     w.extents(fallback)
 }
 
-/// Volume of the solid inside the box on this rank [m^3]: sphere volumes less the lenses of touching
-/// pairs and the caps cut by the walls (exact while no point lies in three grains at once, which the
-/// small overlaps of Hertz contacts guarantee in practice).
-pub fn solid_volume(g: &Grains, c: &Contacts, w: &Walls) -> f64 {
-    let mut v: f64 = g.radius.iter().map(|&r| sphere_volume(r)).sum();
+/// Volume of the solid inside the box held by this rank [m^3], as an exact sum: the owned grains'
+/// sphere volumes, less the lenses of touching pairs whose smaller-id grain is owned here and the caps
+/// cut by the walls (exact while no point lies in three grains at once, which the small overlaps of
+/// Hertz contacts guarantee in practice).
+pub fn solid_volume(g: &Grains, c: &Contacts, w: &Walls) -> ExactSum {
+    let mut v = ExactSum::new();
+    for &r in &g.radius[..g.owned] {
+        v.add(sphere_volume(r));
+    }
     for k in 0..c.pair_i.len() {
         let (i, j) = (c.pair_i[k] as usize, c.pair_j[k] as usize);
+        if i >= g.owned {
+            continue;
+        }
         let d = (g.pos[j] - g.pos[i]).norm();
-        v -= lens_volume(g.radius[i], g.radius[j], d);
+        v.add(-lens_volume(g.radius[i], g.radius[j], d));
     }
     for k in 0..c.wall_grain.len() {
         let i = c.wall_grain[k] as usize;
         let wk = c.wall_id[k] as usize;
         let dist = (g.pos[i] - w.point(wk)).dot(&w.inward(wk));
         if dist < g.radius[i] {
-            v -= cap_volume(g.radius[i], g.radius[i] - dist);
+            v.add(-cap_volume(g.radius[i], g.radius[i] - dist));
         }
     }
     v
 }
 
-/// Sum over this rank's grains of the net force magnitude |F_i| [N] (numerator of the unbalanced-force ratio).
-pub fn net_force_sum(g: &Grains) -> f64 {
-    g.force.iter().map(|f| f.norm()).sum()
+/// Sum over this rank's owned grains of the net force magnitude |F_i| [N] (numerator of the
+/// unbalanced-force ratio), exact.
+pub fn net_force_sum(g: &Grains) -> ExactSum {
+    let mut s = ExactSum::new();
+    for f in &g.force[..g.owned] {
+        s.add(f.norm());
+    }
+    s
 }

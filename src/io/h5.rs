@@ -138,27 +138,31 @@ impl RunFile {
     /// XDMF sidecar (rank 0) so that ParaView sees every snapshot written so far.
     pub fn write_snapshot(&mut self, g: &Grains, step: u64, time: f64, comm: &Comm) -> Result<(), IoError> {
         let h = self.err();
-        let mut order: Vec<usize> = (0..g.len()).collect();
+        let owned = g.owned;
+        let mut order: Vec<usize> = (0..owned).collect();
         order.sort_by_key(|&i| g.id[i]);
-        let n_local = g.len() as u64;
-        let offset = comm.exclusive_offset(n_local) as usize;
-        let total = comm.sum(n_local as f64) as usize;
+        let total = comm.sum(owned as f64) as usize;
         let name = format!("s{:06}", self.snapshots.len());
         let grp = self.file.group("snapshots").map_err(&h)?.create_group(&name).map_err(&h)?;
         grp.new_attr::<u64>().create("step").map_err(&h)?.write_scalar(&step).map_err(&h)?;
         grp.new_attr::<f64>().create("time").map_err(&h)?.write_scalar(&time).map_err(&h)?;
-        let range = offset..offset + g.len();
-        let ids: Vec<u64> = order.iter().map(|&i| g.id[i]).collect();
-        let ds = grp.new_dataset::<u64>().shape(total).create("id").map_err(&h)?;
-        ds.write_slice(&ids, range.clone()).map_err(&h)?;
-        let radius: Vec<f64> = order.iter().map(|&i| g.radius[i]).collect();
-        let ds = grp.new_dataset::<f64>().shape(total).create("radius").map_err(&h)?;
-        ds.write_slice(&radius, range.clone()).map_err(&h)?;
-        for (dname, field) in [("position", &g.pos), ("velocity", &g.vel)] {
-            let flat: Vec<f64> = order.iter().flat_map(|&i| [field[i].x, field[i].y, field[i].z]).collect();
-            let a = Array2::from_shape_vec((g.len(), 3), flat).expect("snapshot shape");
-            let ds = grp.new_dataset::<f64>().shape((total, 3)).create(dname).map_err(&h)?;
-            ds.write_slice(&a, s![range.clone(), ..]).map_err(&h)?;
+        let ds_id = grp.new_dataset::<u64>().shape(total).create("id").map_err(&h)?;
+        let ds_r = grp.new_dataset::<f64>().shape(total).create("radius").map_err(&h)?;
+        let ds_x = grp.new_dataset::<f64>().shape((total, 3)).create("position").map_err(&h)?;
+        let ds_v = grp.new_dataset::<f64>().shape((total, 3)).create("velocity").map_err(&h)?;
+        // Grain ids are 0..N-1, so row = id: each rank writes its grains' rows, one hyperslab per run
+        // of consecutive ids (slabs of a bed numbered by height hold few, long runs).
+        for run in id_runs(&order, &g.id) {
+            let rows = g.id[run[0]] as usize..g.id[run[0]] as usize + run.len();
+            let ids: Vec<u64> = run.iter().map(|&i| g.id[i]).collect();
+            ds_id.write_slice(&ids, rows.clone()).map_err(&h)?;
+            let radius: Vec<f64> = run.iter().map(|&i| g.radius[i]).collect();
+            ds_r.write_slice(&radius, rows.clone()).map_err(&h)?;
+            for (ds, field) in [(&ds_x, &g.pos), (&ds_v, &g.vel)] {
+                let flat: Vec<f64> = run.iter().flat_map(|&i| [field[i].x, field[i].y, field[i].z]).collect();
+                let a = Array2::from_shape_vec((run.len(), 3), flat).expect("snapshot shape");
+                ds.write_slice(&a, s![rows.clone(), ..]).map_err(&h)?;
+            }
         }
         self.file.flush().map_err(&h)?;
         self.snapshots.push(SnapshotInfo { group: name, step, time, count: total });
@@ -167,4 +171,9 @@ impl RunFile {
         }
         Ok(())
     }
+}
+
+/// Splits local indices sorted by id into runs of consecutive ids.
+fn id_runs<'a>(order: &'a [usize], id: &'a [u64]) -> impl Iterator<Item = &'a [usize]> + 'a {
+    order.chunk_by(move |&a, &b| id[b] == id[a] + 1)
 }

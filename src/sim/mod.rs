@@ -127,7 +127,7 @@ pub struct RunResult {
 
 impl Simulation {
     /// Builds the initial state of `case` (random placement or a packing file) on every rank.
-    pub fn from_case(case: &Case, _comm: &Comm) -> Result<Simulation, SimError> {
+    pub fn from_case(case: &Case, comm: &Comm) -> Result<Simulation, SimError> {
         let gs = &case.grains;
         let grain_mat = Material {
             young: gs.young_modulus,
@@ -166,12 +166,18 @@ impl Simulation {
                 g
             }
         };
+        // Every rank builds the same initial population (seeded or read), then keeps one contiguous
+        // block of it; the first neighbour-list build balances the slabs and migrates every grain to
+        // the rank whose slab holds it.
+        let grains = keep_block(grains, comm);
         let servo = match case.protocol.stage {
             ProtocolSpec::Compaction { servo_gain, max_wall_speed, .. } => ServoSettings { gain: servo_gain, max_speed: max_wall_speed },
             ProtocolSpec::Dynamics => ServoSettings::default(),
         };
         let walls = Walls::new(b.walls.as_array(), origin, size, servo);
-        let critical_dt = timestep::critical(case.dem.critical_step, grains.min_radius(), gs.density, gs.young_modulus, gs.poisson_ratio);
+        let mut r_min = [-grains.min_radius()];
+        comm.max_in_place(&mut r_min);
+        let critical_dt = timestep::critical(case.dem.critical_step, -r_min[0], gs.density, gs.young_modulus, gs.poisson_ratio);
         let dt = case.dem.time_step.unwrap_or(case.dem.time_step_safety * critical_dt);
         let mut params = DemParams::new(
             vec![grain_mat],
@@ -267,7 +273,7 @@ impl Simulation {
 
         // Initial state: forces exist after one evaluation; measure and write it.
         self.pipeline.invalidate();
-        self.pipeline.prime(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm);
+        self.pipeline.prime(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm)?;
         let mut row = self.measure(comm);
         file.append_series(&row, comm)?;
         file.write_snapshot(&self.grains, self.step, self.time, comm)?;
@@ -372,15 +378,21 @@ impl Simulation {
         };
     }
 
-    /// Writes the grains as text on rank 0, in id order (gathered over ranks).
+    /// Writes the grains as text on rank 0, in id order (gathered over ranks; end of run only).
     pub fn write_packing(&self, path: &Path, comm: &Comm) -> Result<(), IoError> {
-        if comm.size() > 1 {
-            unimplemented!("gathering packings over ranks comes with the slab decomposition");
+        let g = &self.grains;
+        let mut mine = Vec::with_capacity(5 * g.owned);
+        for i in 0..g.owned {
+            mine.extend_from_slice(&[f64::from_bits(g.id[i]), g.pos[i].x, g.pos[i].y, g.pos[i].z, g.radius[i]]);
         }
-        let mut order: Vec<usize> = (0..self.grains.len()).collect();
-        order.sort_by_key(|&i| self.grains.id[i]);
-        let pos: Vec<_> = order.iter().map(|&i| self.grains.pos[i]).collect();
-        let rad: Vec<_> = order.iter().map(|&i| self.grains.radius[i]).collect();
+        let all = comm.gather_to_root(&mine);
+        if !comm.is_root() {
+            return Ok(());
+        }
+        let mut rows: Vec<&[f64]> = all.iter().flat_map(|v| v.chunks_exact(5)).collect();
+        rows.sort_by_key(|r| r[0].to_bits());
+        let pos: Vec<_> = rows.iter().map(|r| Vector3::new(r[1], r[2], r[3])).collect();
+        let rad: Vec<_> = rows.iter().map(|r| r[4]).collect();
         let w = &self.walls;
         let lo = [w.position[0], w.position[2], w.position[4]];
         let hi = [w.position[1], w.position[3], w.position[5]];
@@ -398,7 +410,7 @@ impl Simulation {
         stage_steps: &[(Stage, u64)],
         files: &[PathBuf],
     ) -> Summary {
-        let n = comm.sum(self.grains.len() as f64);
+        let n = comm.sum(self.grains.owned as f64);
         let steps = self.step - start_step;
         let mut s = Summary::default();
         s.set("case", &self.case.run.name);
@@ -428,4 +440,16 @@ impl Simulation {
         s.set("files", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>());
         s
     }
+}
+
+/// Keeps this rank's contiguous block of a population that every rank built in full.
+fn keep_block(mut g: Grains, comm: &Comm) -> Grains {
+    let (r, n, len) = (comm.rank(), comm.size(), g.len());
+    if n == 1 {
+        return g;
+    }
+    let (a, b) = (r * len / n, (r + 1) * len / n);
+    let keep: Vec<bool> = (0..len).map(|k| (a..b).contains(&k)).collect();
+    g.retain_owned(&keep);
+    g
 }
