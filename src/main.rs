@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use swell_hpc::case::Case;
 use swell_hpc::par::Comm;
-use swell_hpc::sim::{Progress, RunOptions, Simulation};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use swell_hpc::sim::{EndReason, Progress, RunOptions, Simulation};
 
 #[derive(Parser, Debug)]
 #[command(name = "swell-hpc", version, about = "Unsaturated flow in deforming packings of swelling grains (DEM + pore units + IMPES)")]
@@ -28,6 +30,9 @@ struct RunArgs {
     /// Print the time spent in each stage at the end.
     #[arg(long)]
     timings: bool,
+    /// Continue from a checkpoint (written by any number of ranks).
+    #[arg(long, value_name = "CHECKPOINT")]
+    restart: Option<PathBuf>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -62,7 +67,14 @@ fn main() -> ExitCode {
     init_logging(&comm);
     let cli = Cli::parse();
     let code = match dispatch(cli, &comm) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(Done::Finished) => ExitCode::SUCCESS,
+        // Every rank stopped together after writing the checkpoint: no abort needed.
+        Ok(Done::Interrupted(msg)) => {
+            if comm.is_root() {
+                eprintln!("swell-hpc: {msg}");
+            }
+            ExitCode::from(130)
+        }
         Err(msg) => {
             if comm.size() > 1 {
                 // This rank may have failed alone (a file only it reads, a non-finite force in its slab,
@@ -88,7 +100,14 @@ fn load(path: &Path) -> Result<Case, String> {
     Case::from_file(path).map_err(|e| e.to_string())
 }
 
-fn dispatch(cli: Cli, comm: &Comm) -> Result<(), String> {
+/// How a command ended without error.
+enum Done {
+    Finished,
+    /// Stopped by a signal after writing a checkpoint.
+    Interrupted(String),
+}
+
+fn dispatch(cli: Cli, comm: &Comm) -> Result<Done, String> {
     let root = comm.is_root();
     match cli.command {
         Some(Command::Check { case }) => {
@@ -96,14 +115,14 @@ fn dispatch(cli: Cli, comm: &Comm) -> Result<(), String> {
             if root {
                 println!("{}: ok", case.display());
             }
-            Ok(())
+            Ok(Done::Finished)
         }
         Some(Command::Info { case }) => {
             let c = load(&case)?;
             if root {
                 print_info(&c);
             }
-            Ok(())
+            Ok(Done::Finished)
         }
         Some(Command::Bench { case, steps, out }) => {
             let mut c = load(&case)?;
@@ -112,25 +131,34 @@ fn dispatch(cli: Cli, comm: &Comm) -> Result<(), String> {
             c.output.snapshot_every = 0;
             c.output.final_packing = false;
             c.output.progress_interval_s = f64::INFINITY;
-            run_case(c, Some(out), true, comm, "bench")
+            run_case(c, Some(out), true, None, comm, "bench")
         }
         Some(Command::Run(args)) => run_args(args, comm),
         None => run_args(cli.run, comm),
     }
 }
 
-fn run_args(args: RunArgs, comm: &Comm) -> Result<(), String> {
+fn run_args(args: RunArgs, comm: &Comm) -> Result<Done, String> {
     let Some(case) = args.case else {
         return Err("no case file given; usage: swell-hpc CASE.toml [--out DIR] (see --help)".into());
     };
     let c = load(&case)?;
-    run_case(c, args.out, args.timings, comm, "run")
+    run_case(c, args.out, args.timings, args.restart, comm, "run")
 }
 
-fn run_case(case: Case, out: Option<PathBuf>, timings: bool, comm: &Comm, what: &str) -> Result<(), String> {
+fn run_case(case: Case, out: Option<PathBuf>, timings: bool, restart: Option<PathBuf>, comm: &Comm, what: &str) -> Result<Done, String> {
     let root = comm.is_root();
     let out_dir = out.unwrap_or_else(|| case.output.dir.clone());
-    let mut sim = Simulation::from_case(&case, comm).map_err(|e| e.to_string())?;
+    let mut sim = match &restart {
+        Some(p) => Simulation::from_checkpoint(&case, p, comm),
+        None => Simulation::from_case(&case, comm),
+    }
+    .map_err(|e| e.to_string())?;
+    // SIGINT and SIGTERM ask the run to checkpoint and stop at the next step (on all ranks at once).
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop)).map_err(|e| format!("cannot install a signal handler: {e}"))?;
+    }
     let grains = comm.sum(sim.grains.owned as f64); // collective: outside the rank-0 block
     if root {
         eprintln!(
@@ -144,7 +172,12 @@ fn run_case(case: Case, out: Option<PathBuf>, timings: bool, comm: &Comm, what: 
             out_dir.display()
         );
     }
-    let opts = RunOptions { out_dir: out_dir.clone() };
+    if root {
+        if let Some(p) = &restart {
+            eprintln!("swell-hpc {what}: restarting from {} at step {}, t = {:.4e} s", p.display(), sim.step, sim.time);
+        }
+    }
+    let opts = RunOptions { out_dir: out_dir.clone(), stop: Some(stop) };
     let res = sim.run(comm, &opts, |p: &Progress| print_progress(p)).map_err(|e| e.to_string())?;
     if root {
         let s = &res.summary;
@@ -166,7 +199,14 @@ fn run_case(case: Case, out: Option<PathBuf>, timings: bool, comm: &Comm, what: 
         }
         eprintln!("summary: {}", out_dir.join("summary.json").display());
     }
-    Ok(())
+    if res.end == EndReason::Interrupted {
+        return Ok(Done::Interrupted(format!(
+            "interrupted by a signal at step {}; checkpoint written; continue with --restart {}",
+            sim.step,
+            out_dir.join("checkpoint.h5").display()
+        )));
+    }
+    Ok(Done::Finished)
 }
 
 fn fmt_box(b: &[f64; 3]) -> String {

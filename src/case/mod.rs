@@ -32,6 +32,28 @@ pub struct Case {
     pub protocol: ProtocolSection,
     /// What the run writes.
     pub output: OutputSection,
+    /// When the run writes restartable checkpoints.
+    pub checkpoint: CheckpointSection,
+}
+
+/// Checkpoints: written atomically to `DIR/checkpoint.h5` whenever one of the intervals has passed,
+/// and on SIGINT or SIGTERM before the run exits.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CheckpointSection {
+    /// Steps between checkpoints; 0 = not by steps.
+    pub every_steps: u64,
+    /// Simulated time between checkpoints [s]; absent = not by simulated time.
+    pub sim_interval: Option<f64>,
+    /// Wall-clock time between checkpoints [s]; 0 = not by wall time. Default 600 s: a killed run
+    /// loses at most ten minutes; checked at every time-series row.
+    pub wall_interval_s: f64,
+}
+
+impl Default for CheckpointSection {
+    fn default() -> Self {
+        Self { every_steps: 0, sim_interval: None, wall_interval_s: 600.0 }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

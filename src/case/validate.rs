@@ -169,6 +169,12 @@ impl Case {
             }
         }
 
+        let ck = &self.checkpoint;
+        if let Some(t) = ck.sim_interval {
+            positive("checkpoint.sim_interval", t)?;
+        }
+        within("checkpoint.wall_interval_s", ck.wall_interval_s, ck.wall_interval_s >= 0.0, "must be >= 0 (0 = off)")?;
+
         let o = &self.output;
         positive("output.progress_interval_s", o.progress_interval_s)?;
         if o.timeseries_every == 0 {

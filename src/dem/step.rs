@@ -152,6 +152,8 @@ pub struct DemPipeline {
     wall_sums: Vec<ExactSum>,
     /// Rebuild at the next step whatever the displacements say (after a restart).
     force_rebuild: bool,
+    /// Histories to merge at the next rebuild (from a checkpoint).
+    pending_history: Option<History>,
 }
 
 impl Default for DemPipeline {
@@ -178,6 +180,7 @@ impl DemPipeline {
             counters: HaloCounters::default(),
             wall_sums: vec![ExactSum::default(); 12],
             force_rebuild: false,
+            pending_history: None,
         }
     }
 
@@ -190,11 +193,12 @@ impl DemPipeline {
     /// Marks the stored forces as valid for the current state (after a restart, whose checkpoint holds
     /// the forces of the step it was written at), so that the next step does not evaluate them
     /// again; the neighbour list and the ghosts are rebuilt at that step.
-    pub fn resume(&mut self, last: StepReport) {
+    pub fn resume(&mut self, history: History) {
         self.primed = true;
-        self.last = last;
+        self.last = StepReport::default();
         self.slabs = None;
         self.force_rebuild = true;
+        self.pending_history = Some(history);
     }
 
     /// Builds the distribution and the neighbour list and evaluates the forces of the current state,
@@ -276,6 +280,10 @@ impl DemPipeline {
     fn rebuild_all(&mut self, g: &mut Grains, c: &mut Contacts, w: &Walls, p: &DemParams, comm: &Comm) -> Result<(), DemError> {
         let t = Instant::now();
         let mut history = History::collect(c, g);
+        if let Some(extra) = self.pending_history.take() {
+            history.pairs.extend(extra.pairs);
+            history.walls.extend(extra.walls);
+        }
         g.clear_ghosts();
         let axis = self.axis;
         let mut slabs = match self.slabs.take() {

@@ -88,6 +88,57 @@ impl RunFile {
         Ok(Self { file, path: path.to_path_buf(), rows: 0, snapshots: Vec::new() })
     }
 
+    /// Reopens the run file of a restarted run and cuts it back to what it held at the checkpoint:
+    /// `rows` time-series rows and `snapshots` snapshots (a run killed after the checkpoint may have
+    /// written more). Creates a fresh file if there is none. Collective.
+    pub fn reopen(path: &Path, rows: u64, snapshots: u64, comm: &Comm) -> Result<Self, IoError> {
+        let mut exists = [path.exists() as u64];
+        comm.sum_u64_in_place(&mut exists);
+        if exists[0] != comm.size() as u64 {
+            return Self::create(path, comm);
+        }
+        let h = |e| IoError::Hdf5 { path: path.to_path_buf(), source: e };
+        let file = match comm.raw() {
+            Some(world) => {
+                let raw = world.as_raw();
+                hdf5::File::with_options().with_fapl(|p| p.mpio(raw, None)).open_rw(path).map_err(h)?
+            }
+            None => hdf5::File::open_rw(path).map_err(h)?,
+        };
+        let rows = rows as usize;
+        let ts = file.group("timeseries").map_err(h)?;
+        for name in SCALARS.iter().chain(["step", "contacts"].iter()) {
+            ts.dataset(name).map_err(h)?.resize(rows).map_err(h)?;
+        }
+        for (name, w) in [("box_size", 3usize), ("wall_stress", 6)] {
+            ts.dataset(name).map_err(h)?.resize((rows, w)).map_err(h)?;
+        }
+        let sg = file.group("snapshots").map_err(h)?;
+        let mut names = sg.member_names().map_err(h)?;
+        names.sort();
+        let mut snaps = Vec::new();
+        for (k, name) in names.iter().enumerate() {
+            if k as u64 >= snapshots {
+                sg.unlink(name).map_err(h)?;
+                continue;
+            }
+            let grp = sg.group(name).map_err(h)?;
+            snaps.push(SnapshotInfo {
+                group: name.clone(),
+                step: grp.attr("step").map_err(h)?.read_scalar::<u64>().map_err(h)?,
+                time: grp.attr("time").map_err(h)?.read_scalar::<f64>().map_err(h)?,
+                count: grp.dataset("id").map_err(h)?.size(),
+            });
+        }
+        file.flush().map_err(h)?;
+        Ok(Self { file, path: path.to_path_buf(), rows, snapshots: snaps })
+    }
+
+    /// Time-series rows written so far.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
     pub fn path(&self) -> &Path {
         &self.path
     }

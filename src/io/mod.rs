@@ -2,6 +2,7 @@
 //! `summary.json`. Every file that replaces an earlier one is written atomically (temporary file,
 //! then rename), so a crash never leaves a half-written file under the final name.
 
+pub mod checkpoint;
 pub mod h5;
 pub mod packing_txt;
 pub mod summary;

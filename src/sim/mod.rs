@@ -15,7 +15,7 @@ use crate::dem::walls::ServoSettings;
 use crate::dem::{packing, timestep, Contacts, DemError, DemParams, DemPipeline, Grains, Walls};
 use crate::io::h5::{RunFile, SeriesRow};
 use crate::io::summary::Summary;
-use crate::io::{packing_txt, IoError};
+use crate::io::{checkpoint, packing_txt, IoError};
 use crate::par::Comm;
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
@@ -47,6 +47,20 @@ pub enum Stage {
 }
 
 impl Stage {
+    /// Code stored in checkpoints.
+    pub fn code(self) -> u64 {
+        match self {
+            Stage::Dynamics => 0,
+            Stage::Compacting => 1,
+            Stage::Restoring => 2,
+            Stage::Done => 3,
+        }
+    }
+
+    pub fn from_code(c: u64) -> Option<Stage> {
+        [Stage::Dynamics, Stage::Compacting, Stage::Restoring, Stage::Done].get(c as usize).copied()
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Stage::Dynamics => "dynamics",
@@ -108,6 +122,8 @@ pub struct Simulation {
     pub stage: Stage,
     /// Critical time step [s].
     pub critical_dt: f64,
+    /// Time-series rows and snapshots the run file held at the checkpoint this run restarted from.
+    pub restarted: Option<(PathBuf, u64, u64)>,
 }
 
 /// Where a run writes and how often it reports.
@@ -115,6 +131,20 @@ pub struct Simulation {
 pub struct RunOptions {
     /// Output directory (created if missing).
     pub out_dir: PathBuf,
+    /// Set from outside (a signal handler) to ask the run to write a checkpoint and stop.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+}
+
+/// Why a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    /// The protocol reached its goal (or the dynamics their end time).
+    Finished,
+    /// The step cap was reached first.
+    StepCap,
+    /// A stop was requested (signal); a checkpoint was written.
+    Interrupted,
 }
 
 /// The outcome of a run.
@@ -123,6 +153,7 @@ pub struct RunResult {
     pub summary: Summary,
     pub last: SeriesRow,
     pub converged: bool,
+    pub end: EndReason,
 }
 
 impl Simulation {
@@ -207,7 +238,53 @@ impl Simulation {
             step: 0,
             stage,
             critical_dt,
+            restarted: None,
         })
+    }
+
+    /// Rebuilds a simulation of `case` from a checkpoint written by any number of ranks (collective).
+    pub fn from_checkpoint(case: &Case, path: &Path, comm: &Comm) -> Result<Simulation, SimError> {
+        // The case gives materials, walls' modes, time step and protocol; the checkpoint the state.
+        let mut case_nogrow = case.clone();
+        case_nogrow.protocol.initial = InitialSpec::Random;
+        case_nogrow.grains.count = 1;
+        let r = checkpoint::read(path, comm)?;
+        let mut sim = Simulation::from_case(&case_nogrow, &Comm::local())?;
+        sim.case = case.clone();
+        sim.grains = r.grains;
+        let mut r_min = [-sim.grains.min_radius()];
+        comm.max_in_place(&mut r_min);
+        let gs = &case.grains;
+        sim.critical_dt = timestep::critical(case.dem.critical_step, -r_min[0], gs.density, gs.young_modulus, gs.poisson_ratio);
+        sim.params.dt = case.dem.time_step.unwrap_or(case.dem.time_step_safety * sim.critical_dt);
+        sim.params.set_grain_friction(r.meta.friction);
+        let m = &r.meta;
+        sim.walls.position = m.walls[0];
+        sim.walls.velocity = m.walls[1];
+        sim.walls.force = m.walls[2];
+        sim.walls.stiffness = m.walls[3];
+        sim.time = m.time;
+        sim.step = m.step;
+        sim.stage = Stage::from_code(m.stage).ok_or_else(|| IoError::file(path, format!("unknown stage code {}", m.stage)))?;
+        sim.pipeline.resume(r.history);
+        sim.restarted = Some((path.to_path_buf(), m.series_rows, m.snapshots));
+        Ok(sim)
+    }
+
+    /// Writes a checkpoint of the current state to `path` (collective, atomic).
+    pub fn write_checkpoint(&self, path: &Path, file: &RunFile, comm: &Comm) -> Result<(), IoError> {
+        let w = &self.walls;
+        let meta = checkpoint::Meta {
+            step: self.step,
+            time: self.time,
+            stage: self.stage.code(),
+            friction: self.params.pair[0].friction,
+            seed: self.case.run.seed,
+            series_rows: file.rows() as u64,
+            snapshots: file.snapshots().len() as u64,
+            walls: [w.position, w.velocity, w.force, w.stiffness],
+        };
+        checkpoint::write(path, &self.grains, &self.contacts, &meta, comm)
     }
 
     /// Derived quantities of `case` without building it (no placement).
@@ -257,7 +334,16 @@ impl Simulation {
         }
         comm.barrier();
         let h5_path = out.join(format!("{}.h5", self.case.run.name));
-        let mut file = RunFile::create(&h5_path, comm)?;
+        let ckpt_path = out.join("checkpoint.h5");
+        let restarted = self.restarted.clone();
+        let mut file = match &restarted {
+            Some((_, rows, snaps)) => RunFile::reopen(&h5_path, *rows, *snaps, comm)?,
+            None => RunFile::create(&h5_path, comm)?,
+        };
+        let ck = self.case.checkpoint.clone();
+        let mut last_ckpt_wall = Instant::now();
+        let mut next_ckpt_time = ck.sim_interval.map_or(f64::INFINITY, |dt| self.time + dt);
+        let mut end = EndReason::Finished;
         let oc = self.case.output.clone();
         let started = Instant::now();
         let mut last_print = f64::NEG_INFINITY;
@@ -271,19 +357,29 @@ impl Simulation {
         let end_time = self.case.run.end_time.unwrap_or(f64::INFINITY);
         let max_steps = self.case.run.max_steps;
 
-        // Initial state: forces exist after one evaluation; measure and write it.
-        self.pipeline.invalidate();
-        self.pipeline.prime(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm)?;
-        let mut row = self.measure(comm);
-        file.append_series(&row, comm)?;
-        file.write_snapshot(&self.grains, self.step, self.time, comm)?;
+        // Initial state: forces exist after one evaluation; measure and write it. A restart carries
+        // its forces in the checkpoint and continues the run file where the checkpoint left it.
+        let mut row = SeriesRow::default();
+        if restarted.is_none() {
+            self.pipeline.invalidate();
+            self.pipeline.prime(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm)?;
+            row = self.measure(comm);
+            file.append_series(&row, comm)?;
+            file.write_snapshot(&self.grains, self.step, self.time, comm)?;
+        }
         let mut converged = false;
         let mut stage_steps: Vec<(Stage, u64)> = Vec::new();
 
         while self.step < max_steps && self.time < end_time - 0.5 * self.params.dt && self.stage != Stage::Done {
-            self.pipeline.step(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm)?;
+            let stop_asked = opts.stop.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
+            let rep = self.pipeline.step_flagged(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm, stop_asked)?;
             self.step += 1;
             self.time += self.params.dt;
+            if rep.stop {
+                self.write_checkpoint(&ckpt_path, &file, comm)?;
+                end = EndReason::Interrupted;
+                break;
+            }
             let series_due = self.step % oc.timeseries_every == 0;
             let check_due = self.step % check_every == 0;
             if series_due || check_due {
@@ -313,6 +409,22 @@ impl Simulation {
             if oc.snapshot_every > 0 && self.step % oc.snapshot_every == 0 {
                 file.write_snapshot(&self.grains, self.step, self.time, comm)?;
             }
+            // Checkpoints: by steps and simulated time (the same decision on every rank), or by rank 0's
+            // wall clock at a time-series row (shared through a reduction).
+            let mut ckpt_due = (ck.every_steps > 0 && self.step % ck.every_steps == 0) || self.time >= next_ckpt_time;
+            if series_due && ck.wall_interval_s > 0.0 {
+                let mine = comm.is_root() && last_ckpt_wall.elapsed().as_secs_f64() >= ck.wall_interval_s;
+                ckpt_due |= comm.max_u64(mine as u64) == 1;
+            }
+            if ckpt_due {
+                self.write_checkpoint(&ckpt_path, &file, comm)?;
+                last_ckpt_wall = Instant::now();
+                if let Some(dt) = ck.sim_interval {
+                    while next_ckpt_time <= self.time {
+                        next_ckpt_time += dt;
+                    }
+                }
+            }
             if check_due && self.protocol_goal_met(&row, stress_tol, unb_tol) {
                 stage_steps.push((self.stage, self.step));
                 self.advance_stage();
@@ -321,16 +433,23 @@ impl Simulation {
                 }
             }
         }
-        if self.stage == Stage::Dynamics {
+        if self.stage == Stage::Dynamics && end != EndReason::Interrupted {
+            // Plain dynamics end at the step cap or end time by design.
             converged = true;
         }
-        // The end state, unless the last row and snapshot were already taken at this step.
-        row = self.measure(comm);
-        if self.step % oc.timeseries_every != 0 {
-            file.append_series(&row, comm)?;
+        if end != EndReason::Interrupted && !converged {
+            end = EndReason::StepCap;
         }
-        if file.snapshots().last().map(|s| s.step) != Some(self.step) {
-            file.write_snapshot(&self.grains, self.step, self.time, comm)?;
+        // The end state, unless the last row and snapshot were already taken at this step. An
+        // interrupted run stops at its checkpoint, so that a restart continues the same file.
+        row = self.measure(comm);
+        if end != EndReason::Interrupted {
+            if self.step % oc.timeseries_every != 0 {
+                file.append_series(&row, comm)?;
+            }
+            if file.snapshots().last().map(|s| s.step) != Some(self.step) {
+                file.write_snapshot(&self.grains, self.step, self.time, comm)?;
+            }
         }
         let wall = started.elapsed().as_secs_f64();
 
@@ -340,7 +459,14 @@ impl Simulation {
             self.write_packing(&p, comm)?;
             files.push(p);
         }
-        let summary = self.summary(comm, &row, wall, start_step, converged, &stage_steps, &files);
+        if ckpt_path.exists() {
+            files.push(ckpt_path.clone());
+        }
+        let mut summary = self.summary(comm, &row, wall, start_step, converged, &stage_steps, &files);
+        summary.set("end", end);
+        if let Some((p, _, _)) = &restarted {
+            summary.set("restarted_from", p.display().to_string());
+        }
         if comm.is_root() {
             let p = out.join("summary.json");
             let mut s = summary.clone();
@@ -350,7 +476,7 @@ impl Simulation {
             s.write(&p)?;
         }
         comm.barrier();
-        Ok(RunResult { summary, last: row, converged })
+        Ok(RunResult { summary, last: row, converged, end })
     }
 
     /// Whether the protocol's stopping rule holds for the measured `row`.

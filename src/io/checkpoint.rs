@@ -1,0 +1,235 @@
+//! Checkpoints: the complete state of a run in one HDF5 file, written collectively by all ranks and
+//! readable on any number of ranks.
+//!
+//! Content: grains in id order (id, position, velocity, angular velocity, force, torque, radius,
+//! mass, inertia, material), the non-zero tangential histories of grain pairs (each once) and of
+//! grain-wall contacts, the walls (mode is in the case; position, velocity, force, stiffness), time,
+//! step, protocol stage, the grain friction in force, the seed, and how many time-series rows and
+//! snapshots the run file held. Forces are stored because velocity Verlet needs F(t) to start the
+//! next step; re-evaluating them would advance the tangential springs a second time.
+//!
+//! Atomicity: the file is written as `NAME.tmp` and renamed by rank 0 once every rank has closed it,
+//! so the newest checkpoint under its final name is always complete. A run killed while writing
+//! leaves only a stale `.tmp`.
+
+use super::IoError;
+use crate::dem::neighbor::History;
+use crate::dem::{Contacts, Grains};
+use crate::par::Comm;
+use mpi::traits::AsRaw;
+use nalgebra::Vector3;
+use ndarray::{s, Array2};
+use std::path::{Path, PathBuf};
+
+/// Format version written into every checkpoint.
+pub const VERSION: u64 = 1;
+
+/// Run-level data of a checkpoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Meta {
+    pub step: u64,
+    /// Simulated time [s].
+    pub time: f64,
+    /// Protocol stage code (see `sim::Stage::code`).
+    pub stage: u64,
+    /// Grain-grain friction coefficient in force [-].
+    pub friction: f64,
+    pub seed: u64,
+    /// Rows of the time series already in the run file.
+    pub series_rows: u64,
+    /// Snapshots already in the run file.
+    pub snapshots: u64,
+    /// Wall positions [m], velocities [m/s], forces [N], stiffnesses [N/m].
+    pub walls: [[f64; 6]; 4],
+}
+
+/// What a restart reads: this rank's block of the grains, and the histories that involve them.
+#[derive(Debug, Clone)]
+pub struct Restored {
+    pub meta: Meta,
+    pub grains: Grains,
+    pub history: History,
+    /// Total number of grains in the checkpoint.
+    pub total: usize,
+}
+
+fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> IoError + '_ {
+    move |e| IoError::Hdf5 { path: path.to_path_buf(), source: e }
+}
+
+fn open_create(path: &Path, comm: &Comm) -> Result<hdf5::File, IoError> {
+    let h = h5err(path);
+    match comm.raw() {
+        Some(w) => {
+            let raw = w.as_raw();
+            hdf5::File::with_options().with_fapl(|p| p.mpio(raw, None)).create(path).map_err(h)
+        }
+        None => hdf5::File::create(path).map_err(h),
+    }
+}
+
+/// Writes a checkpoint of the owned grains of every rank to `path` (collective, atomic).
+pub fn write(path: &Path, g: &Grains, c: &Contacts, meta: &Meta, comm: &Comm) -> Result<(), IoError> {
+    let tmp = PathBuf::from(format!("{}.tmp", path.display()));
+    let h = h5err(&tmp);
+    {
+        let f = open_create(&tmp, comm)?;
+        let scalar_u = |name: &str, v: u64| -> Result<(), IoError> {
+            f.new_attr::<u64>().create(name).map_err(&h)?.write_scalar(&v).map_err(&h)
+        };
+        scalar_u("version", VERSION)?;
+        scalar_u("step", meta.step)?;
+        scalar_u("stage", meta.stage)?;
+        scalar_u("seed", meta.seed)?;
+        scalar_u("series_rows", meta.series_rows)?;
+        scalar_u("snapshots", meta.snapshots)?;
+        scalar_u("ranks", comm.size() as u64)?;
+        f.new_attr::<f64>().create("time").map_err(&h)?.write_scalar(&meta.time).map_err(&h)?;
+        f.new_attr::<f64>().create("friction").map_err(&h)?.write_scalar(&meta.friction).map_err(&h)?;
+        let walls: Vec<f64> = meta.walls.iter().flatten().copied().collect();
+        let ds = f.new_dataset::<f64>().shape((4, 6)).create("walls").map_err(&h)?;
+        if comm.is_root() {
+            ds.write(&Array2::from_shape_vec((4, 6), walls).expect("4 x 6")).map_err(&h)?;
+        }
+
+        // Grains: rows by id (ids are 0..N-1), one hyperslab per run of consecutive ids.
+        let owned = g.owned;
+        let total = comm.sum(owned as f64) as usize;
+        let mut order: Vec<usize> = (0..owned).collect();
+        order.sort_by_key(|&i| g.id[i]);
+        let gr = f.create_group("grains").map_err(&h)?;
+        let vec_fields: [(&str, &Vec<Vector3<f64>>); 5] =
+            [("position", &g.pos), ("velocity", &g.vel), ("angular_velocity", &g.angvel), ("force", &g.force), ("torque", &g.torque)];
+        let scal_fields: [(&str, &Vec<f64>); 3] = [("radius", &g.radius), ("mass", &g.mass), ("inertia", &g.inertia)];
+        let ds_id = gr.new_dataset::<u64>().shape(total).create("id").map_err(&h)?;
+        let ds_mat = gr.new_dataset::<u16>().shape(total).create("material").map_err(&h)?;
+        let ds_vec: Vec<_> = vec_fields
+            .iter()
+            .map(|(n, _)| gr.new_dataset::<f64>().shape((total, 3)).create(*n))
+            .collect::<Result<_, _>>()
+            .map_err(&h)?;
+        let ds_sc: Vec<_> =
+            scal_fields.iter().map(|(n, _)| gr.new_dataset::<f64>().shape(total).create(*n)).collect::<Result<_, _>>().map_err(&h)?;
+        for run in order.chunk_by(|&a, &b| g.id[b] == g.id[a] + 1) {
+            let start = g.id[run[0]] as usize;
+            let rows = start..start + run.len();
+            ds_id.write_slice(&run.iter().map(|&i| g.id[i]).collect::<Vec<_>>(), rows.clone()).map_err(&h)?;
+            ds_mat.write_slice(&run.iter().map(|&i| g.material[i]).collect::<Vec<_>>(), rows.clone()).map_err(&h)?;
+            for (ds, (_, field)) in ds_vec.iter().zip(vec_fields.iter()) {
+                let flat: Vec<f64> = run.iter().flat_map(|&i| [field[i].x, field[i].y, field[i].z]).collect();
+                let a = Array2::from_shape_vec((run.len(), 3), flat).expect("rows x 3");
+                ds.write_slice(&a, s![rows.clone(), ..]).map_err(&h)?;
+            }
+            for (ds, (_, field)) in ds_sc.iter().zip(scal_fields.iter()) {
+                ds.write_slice(&run.iter().map(|&i| field[i]).collect::<Vec<_>>(), rows.clone()).map_err(&h)?;
+            }
+        }
+
+        // Histories: a pair is written by the rank that owns its smaller-id grain (each pair once).
+        let mut pairs: Vec<[f64; 5]> = Vec::new();
+        for p in 0..c.pair_i.len() {
+            let (i, j) = (c.pair_i[p] as usize, c.pair_j[p] as usize);
+            let sh = c.shear[p];
+            if i < owned && sh != Vector3::zeros() {
+                pairs.push([f64::from_bits(g.id[i]), f64::from_bits(g.id[j]), sh.x, sh.y, sh.z]);
+            }
+        }
+        let mut wall: Vec<[f64; 5]> = Vec::new();
+        for p in 0..c.wall_grain.len() {
+            let sh = c.wall_shear[p];
+            if sh != Vector3::zeros() {
+                wall.push([f64::from_bits(g.id[c.wall_grain[p] as usize]), c.wall_id[p] as f64, sh.x, sh.y, sh.z]);
+            }
+        }
+        for (name, rows) in [("pair_history", &pairs), ("wall_history", &wall)] {
+            let n = rows.len();
+            let tot = comm.sum(n as f64) as usize;
+            let off = comm.exclusive_offset(n as u64) as usize;
+            let ds = f.new_dataset::<f64>().shape((tot, 5)).create(name).map_err(&h)?;
+            if n > 0 {
+                let a = Array2::from_shape_vec((n, 5), rows.iter().flatten().copied().collect()).expect("rows x 5");
+                ds.write_slice(&a, s![off..off + n, ..]).map_err(&h)?;
+            }
+        }
+        f.flush().map_err(&h)?;
+    }
+    comm.barrier();
+    if comm.is_root() {
+        std::fs::rename(&tmp, path).map_err(|e| IoError::file(path, e))?;
+    }
+    comm.barrier();
+    Ok(())
+}
+
+/// Reads a checkpoint; every rank reads it whole and keeps a contiguous block of grains (the first
+/// rebuild then sends each grain to its slab's rank) and the histories involving them.
+pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
+    let h = h5err(path);
+    let f = hdf5::File::open(path).map_err(&h)?;
+    let au = |n: &str| -> Result<u64, IoError> { f.attr(n).map_err(&h)?.read_scalar::<u64>().map_err(&h) };
+    let af = |n: &str| -> Result<f64, IoError> { f.attr(n).map_err(&h)?.read_scalar::<f64>().map_err(&h) };
+    let version = au("version")?;
+    if version != VERSION {
+        return Err(IoError::file(path, format!("checkpoint format {version}, this build reads {VERSION}")));
+    }
+    let wv: Vec<f64> = f.dataset("walls").map_err(&h)?.read_raw().map_err(&h)?;
+    let mut walls = [[0.0; 6]; 4];
+    for (k, row) in walls.iter_mut().enumerate() {
+        row.copy_from_slice(&wv[6 * k..6 * k + 6]);
+    }
+    let meta = Meta {
+        step: au("step")?,
+        time: af("time")?,
+        stage: au("stage")?,
+        friction: af("friction")?,
+        seed: au("seed")?,
+        series_rows: au("series_rows")?,
+        snapshots: au("snapshots")?,
+        walls,
+    };
+    let gr = f.group("grains").map_err(&h)?;
+    let ids: Vec<u64> = gr.dataset("id").map_err(&h)?.read_raw().map_err(&h)?;
+    let total = ids.len();
+    let (r, n) = (comm.rank(), comm.size());
+    let (a, b) = (r * total / n, (r + 1) * total / n);
+    let read_vec = |name: &str| -> Result<Vec<Vector3<f64>>, IoError> {
+        let ds = gr.dataset(name).map_err(&h)?;
+        let v: Array2<f64> = ds.read_slice(s![a..b, ..]).map_err(&h)?;
+        Ok(v.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect())
+    };
+    let read_sc = |name: &str| -> Result<Vec<f64>, IoError> {
+        let ds = gr.dataset(name).map_err(&h)?;
+        Ok(ds.read_slice_1d::<f64, _>(a..b).map_err(&h)?.to_vec())
+    };
+    let material: Vec<u16> = gr.dataset("material").map_err(&h)?.read_slice_1d::<u16, _>(a..b).map_err(&h)?.to_vec();
+    let g = Grains {
+        id: ids[a..b].to_vec(),
+        pos: read_vec("position")?,
+        vel: read_vec("velocity")?,
+        angvel: read_vec("angular_velocity")?,
+        force: read_vec("force")?,
+        torque: read_vec("torque")?,
+        radius: read_sc("radius")?,
+        mass: read_sc("mass")?,
+        inertia: read_sc("inertia")?,
+        material,
+        owned: b - a,
+    };
+    let mine = |id: u64| (a as u64..b as u64).contains(&id);
+    let mut history = History::default();
+    let ph: Array2<f64> = f.dataset("pair_history").map_err(&h)?.read_2d().map_err(&h)?;
+    for row in ph.rows() {
+        let (i, j) = (row[0].to_bits(), row[1].to_bits());
+        if mine(i) || mine(j) {
+            history.pairs.insert((i, j), Vector3::new(row[2], row[3], row[4]));
+        }
+    }
+    let wh: Array2<f64> = f.dataset("wall_history").map_err(&h)?.read_2d().map_err(&h)?;
+    for row in wh.rows() {
+        let i = row[0].to_bits();
+        if mine(i) {
+            history.walls.insert((i, row[1] as u8), Vector3::new(row[2], row[3], row[4]));
+        }
+    }
+    Ok(Restored { meta, grains: g, history, total })
+}
