@@ -67,11 +67,15 @@ pub struct RunSection {
     pub max_steps: u64,
     /// Optional cap on simulated time [s].
     pub end_time: Option<f64>,
+    /// Check every step that no grain is lost or duplicated and, when no external force acts (no
+    /// gravity, every wall open), that the total momentum is conserved; a violation stops the run.
+    /// Costs two reductions per step; for tests and debugging.
+    pub conservation_check: bool,
 }
 
 impl Default for RunSection {
     fn default() -> Self {
-        Self { name: "case".into(), seed: 1, max_steps: 2_000_000, end_time: None }
+        Self { name: "case".into(), seed: 1, max_steps: 2_000_000, end_time: None, conservation_check: false }
     }
 }
 
@@ -93,6 +97,9 @@ pub struct GrainSection {
     pub poisson_ratio: f64,
     /// Interparticle friction angle [deg], in [0, 90). Default 5.5 deg (paper, after Lorenz 1997).
     pub friction_deg: f64,
+    /// Root-mean-square speed of seeded random initial velocities [m/s], net momentum removed;
+    /// 0 = grains start at rest. Applies to random placement.
+    pub initial_speed: f64,
 }
 
 impl Default for GrainSection {
@@ -105,6 +112,7 @@ impl Default for GrainSection {
             young_modulus: 10e3,
             poisson_ratio: 0.3,
             friction_deg: 5.5,
+            initial_speed: 0.0,
         }
     }
 }
@@ -238,6 +246,27 @@ pub struct DemSection {
     pub gravity: [f64; 3],
     /// Damping model.
     pub damping: DampingSpec,
+    /// Axis along which the box is cut into one slab per rank: the bed's height by default.
+    pub slab_axis: Axis,
+}
+
+/// A coordinate axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Axis {
+    X,
+    Y,
+    Z,
+}
+
+impl Axis {
+    pub fn index(self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Y => 1,
+            Axis::Z => 2,
+        }
+    }
 }
 
 impl Default for DemSection {
@@ -249,6 +278,7 @@ impl Default for DemSection {
             skin_fraction: 0.1,
             gravity: [0.0; 3],
             damping: DampingSpec::Local { fraction: 0.3 },
+            slab_axis: Axis::Z,
         }
     }
 }

@@ -67,6 +67,7 @@ impl Case {
         positive("grains.young_modulus", g.young_modulus)?;
         poisson("grains.poisson_ratio", g.poisson_ratio)?;
         friction_angle("grains.friction_deg", g.friction_deg)?;
+        within("grains.initial_speed", g.initial_speed, g.initial_speed >= 0.0, "must be a speed >= 0 in m/s")?;
 
         let b = &self.box_;
         for k in 0..3 {

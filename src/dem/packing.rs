@@ -72,6 +72,30 @@ pub fn random_placement(
     Ok(g)
 }
 
+/// Gives the grains seeded random velocities with root-mean-square speed `rms` [m/s], each
+/// component normal with equal variance, and removes the mass-weighted mean so the total momentum
+/// is zero (up to round-off).
+pub fn random_velocities(g: &mut Grains, rms: f64, seed: u64) {
+    if rms == 0.0 || g.is_empty() {
+        return;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
+    // Box-Muller normals.
+    let mut normal = || {
+        let (u1, u2): (f64, f64) = (rng.gen::<f64>().max(f64::MIN_POSITIVE), rng.gen());
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    };
+    let sigma = rms / 3f64.sqrt();
+    for v in g.vel.iter_mut() {
+        *v = Vector3::new(normal(), normal(), normal()) * sigma;
+    }
+    let m: f64 = g.mass.iter().sum();
+    let mean: Vector3<f64> = g.vel.iter().zip(&g.mass).map(|(v, &mi)| v * mi).sum::<Vector3<f64>>() / m;
+    for v in g.vel.iter_mut() {
+        *v -= mean;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

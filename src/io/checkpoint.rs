@@ -71,9 +71,26 @@ fn open_create(path: &Path, comm: &Comm) -> Result<hdf5::File, IoError> {
 /// Writes a checkpoint of the owned grains of every rank to `path` (collective, atomic).
 pub fn write(path: &Path, g: &Grains, c: &Contacts, meta: &Meta, comm: &Comm) -> Result<(), IoError> {
     let tmp = PathBuf::from(format!("{}.tmp", path.display()));
-    let h = h5err(&tmp);
+    let f = open_create(&tmp, comm)?;
+    if let Err(e) = write_content(&f, &tmp, g, c, meta, comm) {
+        // Closing is collective; a rank that failed alone must not wait in it (see sim::run).
+        if comm.size() > 1 {
+            std::mem::forget(f);
+        }
+        return Err(e);
+    }
+    drop(f);
+    comm.barrier();
+    if comm.is_root() {
+        std::fs::rename(&tmp, path).map_err(|e| IoError::file(path, e))?;
+    }
+    comm.barrier();
+    Ok(())
+}
+
+fn write_content(f: &hdf5::File, tmp: &Path, g: &Grains, c: &Contacts, meta: &Meta, comm: &Comm) -> Result<(), IoError> {
+    let h = h5err(tmp);
     {
-        let f = open_create(&tmp, comm)?;
         let scalar_u = |name: &str, v: u64| -> Result<(), IoError> {
             f.new_attr::<u64>().create(name).map_err(&h)?.write_scalar(&v).map_err(&h)
         };
@@ -153,11 +170,6 @@ pub fn write(path: &Path, g: &Grains, c: &Contacts, meta: &Meta, comm: &Comm) ->
         }
         f.flush().map_err(&h)?;
     }
-    comm.barrier();
-    if comm.is_root() {
-        std::fs::rename(&tmp, path).map_err(|e| IoError::file(path, e))?;
-    }
-    comm.barrier();
     Ok(())
 }
 

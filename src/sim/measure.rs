@@ -16,8 +16,12 @@ pub struct Measurement {
     pub solid_volume: f64,
     /// Total linear momentum of the grains [kg m/s].
     pub momentum: Vector3<f64>,
+    /// Sum of m |v| over the grains [kg m/s], the scale for momentum round-off.
+    pub momentum_scale: f64,
     /// Number of grains over all ranks.
     pub grains: u64,
+    /// Total mass of the grains [kg].
+    pub total_mass: f64,
 }
 
 /// Measures the state of `sim` over all ranks (collective).
@@ -29,7 +33,7 @@ pub fn measure(sim: &Simulation, comm: &Comm) -> Measurement {
     let g = &sim.grains;
     let pg = &sim.pipeline.per_grain;
     let owned = g.owned;
-    let mut sums = vec![ExactSum::new(); 8];
+    let mut sums = vec![ExactSum::new(); 10];
     for i in 0..owned {
         sums[0].add(g.kinetic_energy_of(i));
         if i < pg.energy.len() {
@@ -39,6 +43,8 @@ pub fn measure(sim: &Simulation, comm: &Comm) -> Measurement {
         for a in 0..3 {
             sums[5 + a].add(g.mass[i] * g.vel[i][a]);
         }
+        sums[8].add(g.mass[i] * g.vel[i].norm());
+        sums[9].add(g.mass[i]);
     }
     sums[2] = solid_volume(g, &sim.contacts, &sim.walls);
     sums[3] = net_force_sum(g);
@@ -67,6 +73,8 @@ pub fn measure(sim: &Simulation, comm: &Comm) -> Measurement {
         },
         solid_volume: vs,
         momentum: Vector3::new(v[5], v[6], v[7]),
+        momentum_scale: v[8],
+        total_mass: v[9],
         grains: n,
     }
 }

@@ -30,6 +30,18 @@ pub enum SimError {
     Dem(#[from] DemError),
     #[error(transparent)]
     Io(#[from] IoError),
+    #[error("conservation check failed at step {step}: {what}")]
+    Conservation { step: u64, what: String },
+    #[error("injected fault on rank {rank} at step {step} (SWELL_HPC_FAULT)")]
+    InjectedFault { rank: usize, step: u64 },
+}
+
+/// A fault injected for testing failure handling: `SWELL_HPC_FAULT=RANK:STEP` makes that rank fail
+/// alone at that step, as a rank that hit a bad file or a non-finite force would.
+fn injected_fault(comm: &Comm) -> Option<u64> {
+    let v = std::env::var("SWELL_HPC_FAULT").ok()?;
+    let (r, s) = v.split_once(':')?;
+    (r.trim().parse::<usize>().ok()? == comm.rank()).then(|| s.trim().parse().ok()).flatten()
 }
 
 /// Stage of the protocol.
@@ -200,6 +212,10 @@ impl Simulation {
         // Every rank builds the same initial population (seeded or read), then keeps one contiguous
         // block of it; the first neighbour-list build balances the slabs and migrates every grain to
         // the rank whose slab holds it.
+        let mut grains = grains;
+        if case.protocol.initial == InitialSpec::Random {
+            packing::random_velocities(&mut grains, gs.initial_speed, case.run.seed);
+        }
         let grains = keep_block(grains, comm);
         let servo = match case.protocol.stage {
             ProtocolSpec::Compaction { servo_gain, max_wall_speed, .. } => ServoSettings { gain: servo_gain, max_speed: max_wall_speed },
@@ -233,7 +249,7 @@ impl Simulation {
             contacts: Contacts::default(),
             walls,
             params,
-            pipeline: DemPipeline::default(),
+            pipeline: DemPipeline::new(case.dem.slab_axis.index()),
             time: 0.0,
             step: 0,
             stage,
@@ -327,19 +343,35 @@ impl Simulation {
 
     /// Runs the protocol to its end, writing output under `opts.out_dir` and calling `progress` on
     /// rank 0 at the case's progress interval. Collective.
-    pub fn run(&mut self, comm: &Comm, opts: &RunOptions, mut progress: impl FnMut(&Progress)) -> Result<RunResult, SimError> {
+    pub fn run(&mut self, comm: &Comm, opts: &RunOptions, progress: impl FnMut(&Progress)) -> Result<RunResult, SimError> {
         let out = &opts.out_dir;
         if comm.is_root() {
             std::fs::create_dir_all(out).map_err(|e| IoError::file(out, e))?;
         }
         comm.barrier();
         let h5_path = out.join(format!("{}.h5", self.case.run.name));
-        let ckpt_path = out.join("checkpoint.h5");
-        let restarted = self.restarted.clone();
-        let mut file = match &restarted {
+        let mut file = match &self.restarted {
             Some((_, rows, snaps)) => RunFile::reopen(&h5_path, *rows, *snaps, comm)?,
             None => RunFile::create(&h5_path, comm)?,
         };
+        match self.run_with(&mut file, comm, opts, progress) {
+            Ok(r) => Ok(r),
+            Err(e) => {
+                // Closing an MPI-IO file is collective: a rank that failed alone would wait in it for
+                // ranks that are still stepping. Leave the handle open; the caller aborts the job.
+                if comm.size() > 1 {
+                    std::mem::forget(file);
+                }
+                Err(e)
+            }
+        }
+    }
+
+    fn run_with(&mut self, file: &mut RunFile, comm: &Comm, opts: &RunOptions, mut progress: impl FnMut(&Progress)) -> Result<RunResult, SimError> {
+        let out = &opts.out_dir;
+        let h5_path = file.path().to_path_buf();
+        let ckpt_path = out.join("checkpoint.h5");
+        let restarted = self.restarted.clone();
         let ck = self.case.checkpoint.clone();
         let mut last_ckpt_wall = Instant::now();
         let mut next_ckpt_time = ck.sim_interval.map_or(f64::INFINITY, |dt| self.time + dt);
@@ -369,6 +401,20 @@ impl Simulation {
         }
         let mut converged = false;
         let mut stage_steps: Vec<(Stage, u64)> = Vec::new();
+        let fault_step = injected_fault(comm);
+        let conservation = self.case.run.conservation_check;
+        // Momentum balance: P(t) - P(0) = integral of (wall forces + M g) dt, the wall forces taken
+        // with the trapezoid rule, as velocity Verlet applies them. It holds exactly (to round-off)
+        // when every force on the grains is a pair force, a wall's normal force or gravity: so the
+        // check needs frictionless walls (or none) and no local damping, which is not a pair force.
+        let frictionless_walls = self.params.wall_pair.iter().all(|p| p.friction == 0.0) || (0..6).all(|k| !self.walls.is_active(k));
+        let momentum_checked = frictionless_walls && self.params.local_damping == 0.0;
+        let wall_push = |w: &Walls| -> Vector3<f64> { (0..6).map(|k| w.inward(k) * w.force[k]).sum() };
+        let mut prev_push = wall_push(&self.walls);
+        let mut impulse = Vector3::zeros();
+        let reference = conservation.then(|| measure(self, comm));
+        let migrations_at_start = self.pipeline.counters.migrations_in;
+        let mut max_momentum_drift = 0.0f64;
 
         while self.step < max_steps && self.time < end_time - 0.5 * self.params.dt && self.stage != Stage::Done {
             let stop_asked = opts.stop.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
@@ -376,9 +422,31 @@ impl Simulation {
             self.step += 1;
             self.time += self.params.dt;
             if rep.stop {
-                self.write_checkpoint(&ckpt_path, &file, comm)?;
+                self.write_checkpoint(&ckpt_path, file, comm)?;
                 end = EndReason::Interrupted;
                 break;
+            }
+            if fault_step == Some(self.step) {
+                return Err(SimError::InjectedFault { rank: comm.rank(), step: self.step });
+            }
+            if let Some(r0) = &reference {
+                let m = measure(self, comm);
+                if m.grains != r0.grains {
+                    return Err(SimError::Conservation { step: self.step, what: format!("{} grains, started with {}", m.grains, r0.grains) });
+                }
+                if momentum_checked {
+                    let now = wall_push(&self.walls);
+                    let total_mass = r0.total_mass;
+                    impulse += (prev_push + now) * (0.5 * self.params.dt) + self.params.gravity * (total_mass * self.params.dt);
+                    prev_push = now;
+                    // Round-off bound: each step adds rounding of order eps per grain and per contact.
+                    let scale = (r0.momentum_scale + m.momentum_scale + impulse.norm()).max(f64::MIN_POSITIVE);
+                    let drift = (m.momentum - r0.momentum - impulse).norm() / scale;
+                    max_momentum_drift = max_momentum_drift.max(drift);
+                    if drift > 1e-10 {
+                        return Err(SimError::Conservation { step: self.step, what: format!("momentum balance off by {drift:.3e} of its scale") });
+                    }
+                }
             }
             let series_due = self.step % oc.timeseries_every == 0;
             let check_due = self.step % check_every == 0;
@@ -417,7 +485,7 @@ impl Simulation {
                 ckpt_due |= comm.max_u64(mine as u64) == 1;
             }
             if ckpt_due {
-                self.write_checkpoint(&ckpt_path, &file, comm)?;
+                self.write_checkpoint(&ckpt_path, file, comm)?;
                 last_ckpt_wall = Instant::now();
                 if let Some(dt) = ck.sim_interval {
                     while next_ckpt_time <= self.time {
@@ -463,6 +531,12 @@ impl Simulation {
             files.push(ckpt_path.clone());
         }
         let mut summary = self.summary(comm, &row, wall, start_step, converged, &stage_steps, &files);
+        summary.set("migrations_during_run", comm.sum((self.pipeline.counters.migrations_in - migrations_at_start) as f64) as u64);
+        if conservation {
+            summary.set("conservation_checked_steps", self.step - start_step);
+            summary.set("momentum_balance_checked", momentum_checked);
+            summary.set("max_momentum_drift", max_momentum_drift);
+        }
         summary.set("end", end);
         if let Some((p, _, _)) = &restarted {
             summary.set("restarted_from", p.display().to_string());
@@ -563,6 +637,23 @@ impl Simulation {
         }
         s.set("neighbor_rebuilds", self.contacts.rebuilds);
         s.set("stage_times_s", self.pipeline.times);
+        let c = &self.pipeline.counters;
+        let mut dist = [c.migrations_in, c.ghosts];
+        comm.sum_u64_in_place(&mut dist);
+        let mut halo = [self.pipeline.times.halo];
+        comm.max_in_place(&mut halo);
+        s.set("migrations", dist[0]);
+        s.set("ghosts", dist[1]);
+        s.set("rebalances", c.rebalances);
+        s.set("halo_time_per_step_s", halo[0] / steps.max(1) as f64);
+        if let Some(sl) = &self.pipeline.slabs {
+            s.set("slab_axis", sl.axis);
+            s.set("slab_bounds_m", sl.bounds[1..sl.bounds.len() - 1].to_vec());
+        }
+        let mut per_rank = vec![0u64; comm.size()];
+        per_rank[comm.rank()] = self.grains.owned as u64;
+        comm.sum_u64_in_place(&mut per_rank);
+        s.set("grains_per_rank", per_rank);
         s.set("files", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>());
         s
     }
