@@ -159,6 +159,30 @@ impl Grains {
         self.owned = self.id.len();
     }
 
+    /// Orders the owned grains by id; only without ghosts.
+    pub fn sort_owned_by_id(&mut self) {
+        assert_eq!(self.owned, self.len(), "sort_owned_by_id needs the ghosts cleared");
+        if self.id.is_sorted() {
+            return;
+        }
+        let mut perm: Vec<usize> = (0..self.owned).collect();
+        perm.sort_unstable_by_key(|&i| self.id[i]);
+        fn apply<T: Copy>(v: &mut Vec<T>, perm: &[usize]) {
+            let old = std::mem::take(v);
+            v.extend(perm.iter().map(|&i| old[i]));
+        }
+        apply(&mut self.id, &perm);
+        apply(&mut self.pos, &perm);
+        apply(&mut self.vel, &perm);
+        apply(&mut self.angvel, &perm);
+        apply(&mut self.force, &perm);
+        apply(&mut self.torque, &perm);
+        apply(&mut self.radius, &perm);
+        apply(&mut self.mass, &perm);
+        apply(&mut self.inertia, &perm);
+        apply(&mut self.material, &perm);
+    }
+
     /// Appends the whole state of grain `i` to `buf` ([`MIGRATE_LEN`] numbers; the id travels as bits).
     pub fn pack_migrate(&self, i: usize, buf: &mut Vec<f64>) {
         buf.push(f64::from_bits(self.id[i]));

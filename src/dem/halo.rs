@@ -85,6 +85,7 @@ pub fn migrate(g: &mut Grains, history: &mut History, slabs: &Slabs, comm: &Comm
             arrived += n as u64;
             history.unpack(&msg[1 + n * MIGRATE_LEN..]);
         }
+        history.normalize();
     }
     arrived
 }

@@ -24,48 +24,69 @@ use super::contacts::Contacts;
 use super::grains::Grains;
 use super::walls::Walls;
 use nalgebra::Vector3;
-use rustc_hash::FxHashMap;
 
 /// Tangential-force history keyed by global ids: pairs by (smaller id, larger id), oriented as the
-/// force on the smaller id; wall contacts by (grain id, wall).
+/// force on the smaller id; wall contacts by (grain id, wall). Both lists are sorted by key, so a
+/// rebuild, which emits pairs in the same order, merges them in one pass without hashing.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct History {
-    pub pairs: FxHashMap<(u64, u64), Vector3<f64>>,
-    pub walls: FxHashMap<(u64, u8), Vector3<f64>>,
+    pub pairs: Vec<((u64, u64), Vector3<f64>)>,
+    pub walls: Vec<((u64, u8), Vector3<f64>)>,
 }
 
 impl History {
-    /// The non-zero histories of the current lists.
+    /// The non-zero histories of the current lists (already in key order: the pair list is sorted
+    /// by id; the wall list is sorted here).
     pub fn collect(c: &Contacts, g: &Grains) -> Self {
         let mut h = History::default();
         for p in 0..c.pair_i.len() {
             if c.shear[p] != Vector3::zeros() {
-                h.pairs.insert((g.id[c.pair_i[p] as usize], g.id[c.pair_j[p] as usize]), c.shear[p]);
+                h.pairs.push(((g.id[c.pair_i[p] as usize], g.id[c.pair_j[p] as usize]), c.shear[p]));
             }
         }
         for p in 0..c.wall_grain.len() {
             if c.wall_shear[p] != Vector3::zeros() {
-                h.walls.insert((g.id[c.wall_grain[p] as usize], c.wall_id[p]), c.wall_shear[p]);
+                h.walls.push(((g.id[c.wall_grain[p] as usize], c.wall_id[p]), c.wall_shear[p]));
             }
         }
+        h.normalize();
         h
     }
 
-    /// Appends the histories that involve grain `id` to `buf` as records
+    /// Sorts both lists by key and drops repeated keys (a pair seen from two ranks carries the same
+    /// bits on both, so either copy is right).
+    pub fn normalize(&mut self) {
+        if !self.pairs.is_sorted_by_key(|e| e.0) {
+            self.pairs.sort_by_key(|e| e.0);
+        }
+        self.pairs.dedup_by_key(|e| e.0);
+        if !self.walls.is_sorted_by_key(|e| e.0) {
+            self.walls.sort_by_key(|e| e.0);
+        }
+        self.walls.dedup_by_key(|e| e.0);
+    }
+
+    /// Adds the entries of `other` (then [`History::normalize`]).
+    pub fn extend(&mut self, other: History) {
+        self.pairs.extend(other.pairs);
+        self.walls.extend(other.walls);
+        self.normalize();
+    }
+
+    /// Appends the histories that involve the grains `ids` to `buf` as records
     /// (kind 0 = pair: a, b, sx, sy, sz; kind 1 = wall: grain, wall, sx, sy, sz), ids as bits.
     pub fn pack_for(&self, ids: &rustc_hash::FxHashSet<u64>, buf: &mut Vec<f64>) {
-        let mut n = 0u64;
         let at = buf.len();
         buf.push(0.0);
-        let mut pairs: Vec<_> = self.pairs.iter().filter(|((a, b), _)| ids.contains(a) || ids.contains(b)).collect();
-        pairs.sort_by_key(|(k, _)| **k);
-        for ((a, b), s) in pairs {
+        if ids.is_empty() {
+            return;
+        }
+        let mut n = 0u64;
+        for ((a, b), s) in self.pairs.iter().filter(|((a, b), _)| ids.contains(a) || ids.contains(b)) {
             buf.extend_from_slice(&[0.0, f64::from_bits(*a), f64::from_bits(*b), s.x, s.y, s.z]);
             n += 1;
         }
-        let mut walls: Vec<_> = self.walls.iter().filter(|((a, _), _)| ids.contains(a)).collect();
-        walls.sort_by_key(|(k, _)| **k);
-        for ((a, w), s) in walls {
+        for ((a, w), s) in self.walls.iter().filter(|((a, _), _)| ids.contains(a)) {
             buf.extend_from_slice(&[1.0, f64::from_bits(*a), *w as f64, s.x, s.y, s.z]);
             n += 1;
         }
@@ -73,18 +94,41 @@ impl History {
     }
 
     /// Reads records written by [`History::pack_for`] starting at `buf[0]`; returns the numbers used.
+    /// Call [`History::normalize`] after the last one.
     pub fn unpack(&mut self, buf: &[f64]) -> usize {
         let n = buf[0] as usize;
         for k in 0..n {
             let r = &buf[1 + 6 * k..7 + 6 * k];
             let s = Vector3::new(r[3], r[4], r[5]);
             if r[0] == 0.0 {
-                self.pairs.entry((r[1].to_bits(), r[2].to_bits())).or_insert(s);
+                self.pairs.push(((r[1].to_bits(), r[2].to_bits()), s));
             } else {
-                self.walls.entry((r[1].to_bits(), r[2] as u8)).or_insert(s);
+                self.walls.push(((r[1].to_bits(), r[2] as u8), s));
             }
         }
         1 + 6 * n
+    }
+}
+
+/// Looks keys up in a sorted list while they are asked for in increasing order (a merge-join).
+struct Cursor<'a, K: Ord + Copy> {
+    list: &'a [(K, Vector3<f64>)],
+    at: usize,
+}
+
+impl<'a, K: Ord + Copy> Cursor<'a, K> {
+    fn new(list: &'a [(K, Vector3<f64>)]) -> Self {
+        Self { list, at: 0 }
+    }
+
+    fn get(&mut self, key: K) -> Vector3<f64> {
+        while self.at < self.list.len() && self.list[self.at].0 < key {
+            self.at += 1;
+        }
+        match self.list.get(self.at) {
+            Some((k, v)) if *k == key => *v,
+            _ => Vector3::zeros(),
+        }
     }
 }
 
@@ -195,7 +239,8 @@ impl NeighborSearch {
         }
 
         // Grains in increasing id order; each takes the partners with larger ids, sorted by id, so the
-        // list comes out sorted by (id_i, id_j).
+        // list comes out sorted by (id_i, id_j), the order of the history it merges.
+        let mut hist = Cursor::new(&history.pairs);
         self.order.clear();
         self.order.extend(0..n as u32);
         self.order.sort_unstable_by_key(|&i| g.id[i as usize]);
@@ -238,11 +283,17 @@ impl NeighborSearch {
             for &(idj, j) in &self.partners {
                 c.pair_i.push(i as u32);
                 c.pair_j.push(j);
-                c.shear.push(history.pairs.get(&(idi, idj)).copied().unwrap_or_else(Vector3::zeros));
+                c.shear.push(hist.get((idi, idj)));
             }
         }
 
-        for i in 0..owned {
+        // Wall candidates in (grain id, wall) order, the order of the wall history.
+        let mut hist = Cursor::new(&history.walls);
+        for &i in &self.order {
+            let i = i as usize;
+            if i >= owned {
+                continue;
+            }
             for k in 0..6 {
                 if !w.is_active(k) {
                     continue;
@@ -251,7 +302,7 @@ impl NeighborSearch {
                 if dist < g.radius[i] + skin {
                     c.wall_grain.push(i as u32);
                     c.wall_id.push(k as u8);
-                    c.wall_shear.push(history.walls.get(&(g.id[i], k as u8)).copied().unwrap_or_else(Vector3::zeros));
+                    c.wall_shear.push(hist.get((g.id[i], k as u8)));
                 }
             }
         }

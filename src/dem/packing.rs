@@ -8,8 +8,11 @@ use rand_chacha::ChaCha8Rng;
 
 /// Places `count` grains with diameters uniform in `diameter` (1 +- `spread`) at random inside the box
 /// [origin, origin + size] without overlap (each grain fully inside), at rest, with ids 0..count in
-/// placement order. Larger grains are placed first, which is what lets a polydisperse population
-/// reach the same fill as a monodisperse one. The same `seed` gives the same packing bit for bit.
+/// position order. Larger grains are placed first, which is what lets a polydisperse population
+/// reach the same fill as a monodisperse one. Ids are then numbered by position (cells of one
+/// diameter, z slowest, then y, then x), so that neighbours in space are near in memory and a slab
+/// of the bed holds nearly one contiguous range of ids. The same `seed` gives the same packing bit
+/// for bit.
 pub fn random_placement(
     count: usize,
     diameter: f64,
@@ -69,7 +72,14 @@ pub fn random_placement(
             }
         }
     }
-    Ok(g)
+    // Number by position: the cell's flat index (z slowest), ties by placement order.
+    let mut order: Vec<usize> = (0..g.len()).collect();
+    order.sort_by_key(|&i| (flat(cell_of(&g.pos[i])), i));
+    let mut out = Grains::default();
+    for (id, &i) in order.iter().enumerate() {
+        out.push(id as u64, g.pos[i], g.radius[i], density, 0);
+    }
+    Ok(out)
 }
 
 /// Gives the grains seeded random velocities with root-mean-square speed `rms` [m/s], each

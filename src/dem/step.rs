@@ -281,8 +281,7 @@ impl DemPipeline {
         let t = Instant::now();
         let mut history = History::collect(c, g);
         if let Some(extra) = self.pending_history.take() {
-            history.pairs.extend(extra.pairs);
-            history.walls.extend(extra.walls);
+            history.extend(extra);
         }
         g.clear_ghosts();
         let axis = self.axis;
@@ -293,7 +292,7 @@ impl DemPipeline {
                 Slabs::balanced(axis, &coords(g, axis), comm)
             }
         };
-        self.counters.migrations_in += halo::migrate(g, &mut history, &slabs, comm);
+        let mut arrived = halo::migrate(g, &mut history, &slabs, comm);
         if comm.size() > 1 {
             let mut counts = [g.owned as f64, g.owned as f64];
             comm.sum_in_place(&mut counts[..1]);
@@ -302,8 +301,14 @@ impl DemPipeline {
             if counts[1] > self.rebalance_above * mean {
                 slabs = Slabs::balanced(axis, &coords(g, axis), comm);
                 self.counters.rebalances += 1;
-                self.counters.migrations_in += halo::migrate(g, &mut history, &slabs, comm);
+                arrived += halo::migrate(g, &mut history, &slabs, comm);
             }
+        }
+        self.counters.migrations_in += arrived;
+        if arrived > 0 {
+            // Arrivals are appended: restore id order, which is spatial order for ids numbered by
+            // position, so that the force loop walks memory in order.
+            g.sort_owned_by_id();
         }
         let mut r_max = [g.max_radius()];
         comm.max_in_place(&mut r_max);

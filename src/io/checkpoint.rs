@@ -233,15 +233,16 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
     for row in ph.rows() {
         let (i, j) = (row[0].to_bits(), row[1].to_bits());
         if mine(i) || mine(j) {
-            history.pairs.insert((i, j), Vector3::new(row[2], row[3], row[4]));
+            history.pairs.push(((i, j), Vector3::new(row[2], row[3], row[4])));
         }
     }
     let wh: Array2<f64> = f.dataset("wall_history").map_err(&h)?.read_2d().map_err(&h)?;
     for row in wh.rows() {
         let i = row[0].to_bits();
         if mine(i) {
-            history.walls.insert((i, row[1] as u8), Vector3::new(row[2], row[3], row[4]));
+            history.walls.push(((i, row[1] as u8), Vector3::new(row[2], row[3], row[4])));
         }
     }
+    history.normalize();
     Ok(Restored { meta, grains: g, history, total })
 }
