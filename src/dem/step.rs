@@ -145,8 +145,12 @@ pub struct DemPipeline {
     pub rebalance_above: f64,
     halo: HaloLists,
     halo_buf: [Vec<f64>; 4],
-    /// Per-grain sums of the last force evaluation (owned grains first, as in `Grains`).
+    /// Per-grain sums of the last force evaluation (owned grains first, as in `Grains`), filled only
+    /// when `record_per_grain` is set (measurements need them; most steps do not).
     pub per_grain: PerGrain,
+    /// Whether the next force evaluations fill `per_grain` and the report's sums. Default true; the
+    /// time loop sets it only before the steps it measures.
+    pub record_per_grain: bool,
     /// Distribution counters.
     pub counters: HaloCounters,
     wall_sums: Vec<ExactSum>,
@@ -177,6 +181,7 @@ impl DemPipeline {
             halo: HaloLists::default(),
             halo_buf: Default::default(),
             per_grain: PerGrain::default(),
+            record_per_grain: true,
             counters: HaloCounters::default(),
             wall_sums: vec![ExactSum::default(); 12],
             force_rebuild: false,
@@ -335,11 +340,14 @@ impl DemPipeline {
             g.force[i] = if i < owned { p.gravity * g.mass[i] } else { Vector3::zeros() };
             g.torque[i] = Vector3::zeros();
         }
+        let record = self.record_per_grain;
         let pg = &mut self.per_grain;
         pg.contact_force.clear();
-        pg.contact_force.resize(g.len(), 0.0);
         pg.energy.clear();
-        pg.energy.resize(g.len(), 0.0);
+        if record {
+            pg.contact_force.resize(g.len(), 0.0);
+            pg.energy.resize(g.len(), 0.0);
+        }
         // Pairs in canonical order (smaller id first, sorted): each grain receives its contributions
         // in increasing order of partner id, on any number of ranks.
         for k in 0..c.pair_i.len() {
@@ -357,13 +365,17 @@ impl DemPipeline {
             g.force[j] -= f.force_i;
             g.torque[i] += arm * geo.lever_i;
             g.torque[j] += arm * geo.lever_j;
-            let mag = f.force_i.norm();
-            pg.contact_force[i] += mag;
-            pg.energy[i] += 0.5 * f.elastic_energy;
-            pg.energy[j] += 0.5 * f.elastic_energy;
             if i < owned {
                 rep.contacts += 1;
-                rep.contact_force_sum += mag;
+            }
+            if record {
+                let mag = f.force_i.norm();
+                pg.contact_force[i] += mag;
+                pg.energy[i] += 0.5 * f.elastic_energy;
+                pg.energy[j] += 0.5 * f.elastic_energy;
+                if i < owned {
+                    rep.contact_force_sum += mag;
+                }
             }
         }
         for s in self.wall_sums.iter_mut() {
@@ -383,13 +395,17 @@ impl DemPipeline {
             g.torque[i] += geo.normal.cross(&f.tangential) * geo.lever_i;
             self.wall_sums[wk].add(f.normal_force);
             self.wall_sums[6 + wk].add(f.normal_stiffness);
-            let mag = f.force_i.norm();
-            pg.contact_force[i] += mag;
-            pg.energy[i] += f.elastic_energy;
             rep.wall_contacts += 1;
-            rep.contact_force_sum += mag;
+            if record {
+                let mag = f.force_i.norm();
+                pg.contact_force[i] += mag;
+                pg.energy[i] += f.elastic_energy;
+                rep.contact_force_sum += mag;
+            }
         }
-        rep.elastic_energy = pg.energy[..owned].iter().sum();
+        if record {
+            rep.elastic_energy = pg.energy[..owned].iter().sum();
+        }
         let t1 = Instant::now();
         self.times.forces += (t1 - t).as_secs_f64();
         comm.sum_exact(&mut self.wall_sums);

@@ -33,6 +33,12 @@ impl Comm {
         Self { world: Some(world) }
     }
 
+    /// The communicator for collective calls, or `None` on a single rank, where every reduction is
+    /// the identity (what MPI itself returns there) and is skipped to keep MPI calls off the step.
+    fn multi(&self) -> Option<&SimpleCommunicator> {
+        self.world.as_ref().filter(|w| w.size() > 1)
+    }
+
     /// A single-process communicator that does not use MPI.
     pub fn local() -> Self {
         Self { world: None }
@@ -59,7 +65,7 @@ impl Comm {
 
     /// Element-wise sum over all ranks, in place.
     pub fn sum_in_place(&self, x: &mut [f64]) {
-        if let Some(w) = &self.world {
+        if let Some(w) = self.multi() {
             let send = x.to_vec();
             w.all_reduce_into(&send[..], x, SystemOperation::sum());
         }
@@ -67,7 +73,7 @@ impl Comm {
 
     /// Element-wise minimum over all ranks, in place.
     pub fn min_in_place(&self, x: &mut [f64]) {
-        if let Some(w) = &self.world {
+        if let Some(w) = self.multi() {
             let send = x.to_vec();
             w.all_reduce_into(&send[..], x, SystemOperation::min());
         }
@@ -75,7 +81,7 @@ impl Comm {
 
     /// Element-wise maximum over all ranks, in place.
     pub fn max_in_place(&self, x: &mut [f64]) {
-        if let Some(w) = &self.world {
+        if let Some(w) = self.multi() {
             let send = x.to_vec();
             w.all_reduce_into(&send[..], x, SystemOperation::max());
         }
@@ -90,7 +96,7 @@ impl Comm {
 
     /// Sum of integers over all ranks, in place.
     pub fn sum_u64_in_place(&self, x: &mut [u64]) {
-        if let Some(w) = &self.world {
+        if let Some(w) = self.multi() {
             let send = x.to_vec();
             w.all_reduce_into(&send[..], x, SystemOperation::sum());
         }
@@ -115,7 +121,7 @@ impl Comm {
     /// Sums exact accumulators over all ranks, in place; afterwards every rank holds the same
     /// bit-identical totals, whatever the split of the summands over ranks.
     pub fn sum_exact(&self, sums: &mut [ExactSum]) {
-        let Some(w) = &self.world else { return };
+        let Some(w) = self.multi() else { return };
         let width = exact_sum::LIMBS + 1;
         let mut send = Vec::with_capacity(sums.len() * width);
         for s in sums.iter() {
@@ -130,7 +136,7 @@ impl Comm {
 
     /// Largest value of an integer over all ranks.
     pub fn max_u64(&self, x: u64) -> u64 {
-        let Some(w) = &self.world else { return x };
+        let Some(w) = self.multi() else { return x };
         let mut out = 0u64;
         w.all_reduce_into(&x, &mut out, SystemOperation::max());
         out

@@ -418,6 +418,13 @@ impl Simulation {
 
         while self.step < max_steps && self.time < end_time - 0.5 * self.params.dt && self.stage != Stage::Done {
             let stop_asked = opts.stop.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
+            // Per-grain sums are needed only for the states that are measured.
+            let next = self.step + 1;
+            self.pipeline.record_per_grain = conservation
+                || next % oc.timeseries_every == 0
+                || next % check_every == 0
+                || next >= max_steps
+                || self.time + self.params.dt >= end_time - 0.5 * self.params.dt;
             let rep = self.pipeline.step_flagged(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm, stop_asked)?;
             self.step += 1;
             self.time += self.params.dt;
