@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Strong scaling 1 -> 2 ranks on this machine: the 3000-bead packing and the 30000-bead bed,
-# interleaved (1, 2, 1, 2, ...) for REPEATS rounds. Prints one line per run; report medians.
+# swell-hpc and (if installed) LAMMPS on the same packings, interleaved for REPEATS rounds.
+# Prints one line per run; report medians.
 #   jobs/scaling-local.sh [REPEATS]            (default 3)
 # Needs out/dry-packing/packing.txt and out/bed-30k/packing.txt (run those cases first).
 set -euo pipefail
@@ -10,8 +11,8 @@ export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 bin=target/release/swell-hpc
 echo "# $(date -u +%FT%TZ) $(lscpu | sed -n 's/^Model name: *//p') ($(nproc) cores)"
 for ((round = 1; round <= repeats; round++)); do
-  for spec in "cases/bench-dem.toml 20000" "cases/bench-dem-30k.toml 3000"; do
-    read -r case steps <<<"$spec"
+  for spec in "cases/bench-dem.toml 20000 out/dry-packing/packing.txt" "cases/bench-dem-30k.toml 3000 out/bed-30k/packing.txt"; do
+    read -r case steps packing <<<"$spec"
     for n in 1 2; do
       out=$(mktemp -d)
       mpirun --bind-to core -n "$n" "$bin" bench "$case" --steps "$steps" --out "$out" 2>/dev/null
@@ -19,11 +20,16 @@ for ((round = 1; round <= repeats; round++)); do
 import json, sys
 s = json.load(open(sys.argv[1]))
 t = s["stage_times_s"]
-print(f"SCALING case={sys.argv[2]} ranks={sys.argv[3]} grains={s['grains']} steps={s['steps']} wall_s={s['wall_time_s']:.4f} "
+print(f"SCALING code=swell-hpc case={sys.argv[2]} ranks={sys.argv[3]} grains={s['grains']} steps={s['steps']} wall_s={s['wall_time_s']:.4f} "
       f"grain_steps_per_s={s['grain_steps_per_second']:.4e} halo_s_per_step={s['halo_time_per_step_s']:.3e} "
       f"reduce_s={t['reduce']:.3f} ghosts={s['ghosts']} per_rank={s['grains_per_rank']}")
 PY
+      dt=$(python3 -c "import json;print(json.load(open('$out/summary.json'))['time_step_s'])")
       rm -rf "$out"
+      if command -v lmp >/dev/null 2>&1; then
+        python3 jobs/peers/lammps_bench.py "$packing" "$steps" "$dt" 100 --procs "$n" 2>/dev/null |
+          sed -n "s|^RESULT peer=lammps|SCALING code=lammps case=$case ranks=$n|p"
+      fi
     done
   done
 done

@@ -63,6 +63,8 @@ def main():
     ap.add_argument("dt", nargs="?", type=float, default=1.0e-4)
     ap.add_argument("warmup", nargs="?", type=int, default=100)
     ap.add_argument("--keep", metavar="DIR", help="keep data file and LAMMPS log in DIR")
+    ap.add_argument("--procs", type=int, default=1,
+                    help="MPI ranks (default 1: a single process; N > 1 runs under mpirun -n N, for scaling)")
     a = ap.parse_args()
     if a.steps < 1 or a.warmup < 0 or not a.dt > 0:
         die("STEPS must be >= 1, WARMUP >= 0, DT > 0")
@@ -79,7 +81,8 @@ def main():
         except (OSError, ValueError) as e:
             die(str(e))
         log = os.path.join(work, "log.lammps")
-        cmd = [lmp, "-nocite", "-in", os.path.join(HERE, "lammps_bench.in"), "-log", log,
+        launch = [] if a.procs == 1 else ["mpirun", "--bind-to", "core", "-n", str(a.procs)]
+        cmd = launch + [lmp, "-nocite", "-in", os.path.join(HERE, "lammps_bench.in"), "-log", log,
                "-screen", "none",
                "-var", "data", prefix + ".data", "-var", "geom", prefix + ".geom.in",
                "-var", "steps", str(a.steps), "-var", "dt", repr(a.dt),
@@ -92,9 +95,9 @@ def main():
             sys.stderr.write(p.stdout[-4000:] + "\n" + text[-4000:] + "\n")
             die("lmp failed (exit %d)" % p.returncode)
         r = parse_log(text, a.steps)
-        if r["procs"] != 1 or r["tasks_threads"] != ("1", "1"):
-            die("LAMMPS did not run on one core: %d procs, tasks x threads %s"
-                % (r["procs"], "x".join(r["tasks_threads"])))
+        if r["procs"] != a.procs or r["tasks_threads"] != (str(a.procs), "1"):
+            die("LAMMPS did not run on %d core(s): %d procs, tasks x threads %s"
+                % (a.procs, r["procs"], "x".join(r["tasks_threads"])))
         if r["atoms"] != n:
             die("LAMMPS ended with %d atoms, the packing has %d (grains lost)" % (r["atoms"], n))
         ke = [row[3] for row in r["rows"]]

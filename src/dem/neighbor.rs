@@ -132,6 +132,14 @@ impl<'a, K: Ord + Copy> Cursor<'a, K> {
     }
 }
 
+/// Whether a grain at `x` with radius `r`, which was at `x0` with radius `r0` when the list was
+/// built, has used up its half of the skin: |x - x0| + max(r - r0, 0) > `half` [m].
+#[inline(always)]
+pub fn outside_skin(x: &Vector3<f64>, x0: &Vector3<f64>, r: f64, r0: f64, half: f64) -> bool {
+    let room = half - (r - r0).max(0.0);
+    room < 0.0 || (x - x0).norm_squared() > room * room
+}
+
 /// Scratch memory of the cell list.
 #[derive(Debug, Default)]
 pub struct NeighborSearch {
@@ -155,17 +163,7 @@ impl NeighborSearch {
                 return true;
             }
         }
-        for i in 0..g.owned {
-            let dr = (g.radius[i] - c.ref_radius[i]).max(0.0);
-            if dr > half {
-                return true;
-            }
-            let room = half - dr;
-            if (g.pos[i] - c.ref_pos[i]).norm_squared() > room * room {
-                return true;
-            }
-        }
-        false
+        (0..g.owned).any(|i| outside_skin(&g.pos[i], &c.ref_pos[i], g.radius[i], c.ref_radius[i], half))
     }
 
     /// Rebuilds the candidate lists over owned and ghost grains with the given `skin` [m] (the same on

@@ -5,7 +5,7 @@ use super::contacts::Contacts;
 use super::grains::{sphere_volume, Grains};
 use super::material::{effective_mass, effective_modulus, effective_shear_modulus, pair_friction, Material};
 use super::halo::{self, HaloLists};
-use super::neighbor::{History, NeighborSearch};
+use super::neighbor::{outside_skin, History, NeighborSearch};
 use super::volume::{cap_volume, lens_volume};
 use super::walls::Walls;
 use super::DemError;
@@ -240,9 +240,21 @@ impl DemPipeline {
         let dt = p.dt;
         let t0 = Instant::now();
         kick(g, p, 0.5 * dt);
-        for i in 0..g.owned {
-            let v = g.vel[i];
-            g.pos[i] += v * dt;
+        // Drift, and in the same pass the skin test of the neighbour list (see `neighbor`): a grain
+        // whose displacement plus growth since the last build exceeds half the skin forces a rebuild.
+        let half = 0.5 * c.skin;
+        let mut moved_too_far = c.ref_pos.len() != g.owned;
+        if !moved_too_far {
+            for i in 0..g.owned {
+                let v = g.vel[i];
+                g.pos[i] += v * dt;
+                moved_too_far |= outside_skin(&g.pos[i], &c.ref_pos[i], g.radius[i], c.ref_radius[i], half);
+            }
+        } else {
+            for i in 0..g.owned {
+                let v = g.vel[i];
+                g.pos[i] += v * dt;
+            }
         }
         let t1 = Instant::now();
         let ext = box_extents(g, w, comm);
@@ -252,7 +264,8 @@ impl DemPipeline {
         self.times.walls += (t2 - t1).as_secs_f64();
 
         halo::forward(g, &self.halo, comm, &mut self.halo_buf);
-        let local = self.force_rebuild || NeighborSearch::needs_rebuild(c, g, w);
+        let walls_moved = (0..6).any(|k| (w.position[k] - c.ref_walls[k]).abs() > half);
+        let local = self.force_rebuild || moved_too_far || walls_moved;
         let flags = comm.max_u64(local as u64 | (stop as u64) << 1);
         self.times.halo += t2.elapsed().as_secs_f64();
         let rebuilt = flags & 1 != 0;

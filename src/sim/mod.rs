@@ -657,6 +657,18 @@ impl Simulation {
             s.set("slab_axis", sl.axis);
             s.set("slab_bounds_m", sl.bounds[1..sl.bounds.len() - 1].to_vec());
         }
+        // Per-rank stage times, to see load imbalance (a rank waiting for another shows up in halo
+        // and reduce).
+        let t = self.pipeline.times;
+        let mine = [t.integrate, t.walls, t.halo, t.neighbor, t.forces, t.reduce];
+        let mut all = vec![0.0; 6 * comm.size()];
+        all[6 * comm.rank()..6 * comm.rank() + 6].copy_from_slice(&mine);
+        comm.sum_in_place(&mut all);
+        let rows: Vec<serde_json::Value> = all
+            .chunks(6)
+            .map(|r| serde_json::json!({"integrate": r[0], "walls": r[1], "halo": r[2], "neighbor": r[3], "forces": r[4], "reduce": r[5]}))
+            .collect();
+        s.set("stage_times_per_rank_s", rows);
         let mut per_rank = vec![0u64; comm.size()];
         per_rank[comm.rank()] = self.grains.owned as u64;
         comm.sum_u64_in_place(&mut per_rank);
