@@ -12,11 +12,10 @@
 //! so the newest checkpoint under its final name is always complete. A run killed while writing
 //! leaves only a stale `.tmp`.
 
-use super::IoError;
+use super::{open_hdf5, IoError, OpenMode};
 use crate::dem::neighbor::History;
 use crate::dem::{Contacts, Grains};
 use crate::par::Comm;
-use mpi::traits::AsRaw;
 use nalgebra::Vector3;
 use ndarray::{s, Array2};
 use std::path::{Path, PathBuf};
@@ -57,21 +56,10 @@ fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> IoError + '_ {
     move |e| IoError::Hdf5 { path: path.to_path_buf(), source: e }
 }
 
-fn open_create(path: &Path, comm: &Comm) -> Result<hdf5::File, IoError> {
-    let h = h5err(path);
-    match comm.raw() {
-        Some(w) => {
-            let raw = w.as_raw();
-            hdf5::File::with_options().with_fapl(|p| p.mpio(raw, None)).create(path).map_err(h)
-        }
-        None => hdf5::File::create(path).map_err(h),
-    }
-}
-
 /// Writes a checkpoint of the owned grains of every rank to `path` (collective, atomic).
 pub fn write(path: &Path, g: &Grains, c: &Contacts, meta: &Meta, comm: &Comm) -> Result<(), IoError> {
     let tmp = PathBuf::from(format!("{}.tmp", path.display()));
-    let f = open_create(&tmp, comm)?;
+    let f = open_hdf5(&tmp, OpenMode::Create, comm)?;
     if let Err(e) = write_content(&f, &tmp, g, c, meta, comm) {
         // Closing is collective; a rank that failed alone must not wait in it (see sim::run).
         if comm.size() > 1 {

@@ -10,10 +10,9 @@
 //!
 //! Every call here is collective: all ranks call it with the same arguments in the same order.
 
-use super::{xdmf, IoError};
+use super::{open_hdf5, xdmf, IoError, OpenMode};
 use crate::dem::Grains;
 use crate::par::Comm;
-use mpi::traits::AsRaw;
 use ndarray::{s, Array2};
 use std::path::{Path, PathBuf};
 
@@ -62,13 +61,7 @@ impl RunFile {
     /// Creates (truncates) the file at `path` on all ranks of `comm`.
     pub fn create(path: &Path, comm: &Comm) -> Result<Self, IoError> {
         let h = |e| IoError::Hdf5 { path: path.to_path_buf(), source: e };
-        let file = match comm.raw() {
-            Some(world) => {
-                let raw = world.as_raw();
-                hdf5::File::with_options().with_fapl(|p| p.mpio(raw, None)).create(path).map_err(h)?
-            }
-            None => hdf5::File::create(path).map_err(h)?,
-        };
+        let file = open_hdf5(path, OpenMode::Create, comm)?;
         let ts = file.create_group("timeseries").map_err(h)?;
         for name in SCALARS {
             ts.new_dataset::<f64>().chunk(256).shape(hdf5::Extent::resizable(0)).create(name).map_err(h)?;
@@ -98,13 +91,7 @@ impl RunFile {
             return Self::create(path, comm);
         }
         let h = |e| IoError::Hdf5 { path: path.to_path_buf(), source: e };
-        let file = match comm.raw() {
-            Some(world) => {
-                let raw = world.as_raw();
-                hdf5::File::with_options().with_fapl(|p| p.mpio(raw, None)).open_rw(path).map_err(h)?
-            }
-            None => hdf5::File::open_rw(path).map_err(h)?,
-        };
+        let file = open_hdf5(path, OpenMode::ReadWrite, comm)?;
         let rows = rows as usize;
         let ts = file.group("timeseries").map_err(h)?;
         for name in SCALARS.iter().chain(["step", "contacts"].iter()) {

@@ -25,6 +25,32 @@ impl IoError {
     }
 }
 
+/// How [`open_hdf5`] opens a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OpenMode {
+    /// Create, truncating an existing file.
+    Create,
+    /// Open an existing file for reading and writing.
+    ReadWrite,
+}
+
+/// Opens an HDF5 file on every rank of `comm`: through the MPI-IO driver on an MPI communicator
+/// (collective), with the default driver on [`Comm::local`].
+pub fn open_hdf5(path: &Path, mode: OpenMode, comm: &crate::par::Comm) -> Result<hdf5::File, IoError> {
+    use mpi::traits::AsRaw;
+    let h = |e| IoError::Hdf5 { path: path.to_path_buf(), source: e };
+    let mut b = hdf5::File::with_options();
+    if let Some(world) = comm.raw() {
+        let raw = world.as_raw();
+        b.with_fapl(|p| p.mpio(raw, None));
+    }
+    match mode {
+        OpenMode::Create => b.create(path),
+        OpenMode::ReadWrite => b.open_rw(path),
+    }
+    .map_err(h)
+}
+
 /// Writes `bytes` to `path` atomically: into `path.tmp` in the same directory, synced, then renamed.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     use std::io::Write;

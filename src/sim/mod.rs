@@ -372,9 +372,6 @@ impl Simulation {
         let h5_path = file.path().to_path_buf();
         let ckpt_path = out.join("checkpoint.h5");
         let restarted = self.restarted.clone();
-        let ck = self.case.checkpoint.clone();
-        let mut last_ckpt_wall = Instant::now();
-        let mut next_ckpt_time = ck.sim_interval.map_or(f64::INFINITY, |dt| self.time + dt);
         let mut end = EndReason::Finished;
         let oc = self.case.output.clone();
         let started = Instant::now();
@@ -403,18 +400,9 @@ impl Simulation {
         let mut stage_steps: Vec<(Stage, u64)> = Vec::new();
         let fault_step = injected_fault(comm);
         let conservation = self.case.run.conservation_check;
-        // Momentum balance: P(t) - P(0) = integral of (wall forces + M g) dt, the wall forces taken
-        // with the trapezoid rule, as velocity Verlet applies them. It holds exactly (to round-off)
-        // when every force on the grains is a pair force, a wall's normal force or gravity: so the
-        // check needs frictionless walls (or none) and no local damping, which is not a pair force.
-        let frictionless_walls = self.params.wall_pair.iter().all(|p| p.friction == 0.0) || (0..6).all(|k| !self.walls.is_active(k));
-        let momentum_checked = frictionless_walls && self.params.local_damping == 0.0;
-        let wall_push = |w: &Walls| -> Vector3<f64> { (0..6).map(|k| w.inward(k) * w.force[k]).sum() };
-        let mut prev_push = wall_push(&self.walls);
-        let mut impulse = Vector3::zeros();
-        let reference = conservation.then(|| measure(self, comm));
+        let mut monitor = conservation.then(|| ConservationMonitor::new(self, comm));
+        let mut checkpoints = CheckpointSchedule::new(&self.case.checkpoint, self.time);
         let migrations_at_start = self.pipeline.counters.migrations_in;
-        let mut max_momentum_drift = 0.0f64;
 
         while self.step < max_steps && self.time < end_time - 0.5 * self.params.dt && self.stage != Stage::Done {
             let stop_asked = opts.stop.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
@@ -436,24 +424,8 @@ impl Simulation {
             if fault_step == Some(self.step) {
                 return Err(SimError::InjectedFault { rank: comm.rank(), step: self.step });
             }
-            if let Some(r0) = &reference {
-                let m = measure(self, comm);
-                if m.grains != r0.grains {
-                    return Err(SimError::Conservation { step: self.step, what: format!("{} grains, started with {}", m.grains, r0.grains) });
-                }
-                if momentum_checked {
-                    let now = wall_push(&self.walls);
-                    let total_mass = r0.total_mass;
-                    impulse += (prev_push + now) * (0.5 * self.params.dt) + self.params.gravity * (total_mass * self.params.dt);
-                    prev_push = now;
-                    // Round-off bound: each step adds rounding of order eps per grain and per contact.
-                    let scale = (r0.momentum_scale + m.momentum_scale + impulse.norm()).max(f64::MIN_POSITIVE);
-                    let drift = (m.momentum - r0.momentum - impulse).norm() / scale;
-                    max_momentum_drift = max_momentum_drift.max(drift);
-                    if drift > 1e-10 {
-                        return Err(SimError::Conservation { step: self.step, what: format!("momentum balance off by {drift:.3e} of its scale") });
-                    }
-                }
+            if let Some(m) = monitor.as_mut() {
+                m.check(self, comm)?;
             }
             let series_due = self.step % oc.timeseries_every == 0;
             let check_due = self.step % check_every == 0;
@@ -484,21 +456,8 @@ impl Simulation {
             if oc.snapshot_every > 0 && self.step % oc.snapshot_every == 0 {
                 file.write_snapshot(&self.grains, self.step, self.time, comm)?;
             }
-            // Checkpoints: by steps and simulated time (the same decision on every rank), or by rank 0's
-            // wall clock at a time-series row (shared through a reduction).
-            let mut ckpt_due = (ck.every_steps > 0 && self.step % ck.every_steps == 0) || self.time >= next_ckpt_time;
-            if series_due && ck.wall_interval_s > 0.0 {
-                let mine = comm.is_root() && last_ckpt_wall.elapsed().as_secs_f64() >= ck.wall_interval_s;
-                ckpt_due |= comm.max_u64(mine as u64) == 1;
-            }
-            if ckpt_due {
+            if checkpoints.due(self.step, self.time, series_due, comm) {
                 self.write_checkpoint(&ckpt_path, file, comm)?;
-                last_ckpt_wall = Instant::now();
-                if let Some(dt) = ck.sim_interval {
-                    while next_ckpt_time <= self.time {
-                        next_ckpt_time += dt;
-                    }
-                }
             }
             if check_due && self.protocol_goal_met(&row, stress_tol, unb_tol) {
                 stage_steps.push((self.stage, self.step));
@@ -539,10 +498,10 @@ impl Simulation {
         }
         let mut summary = self.summary(comm, &row, wall, start_step, converged, &stage_steps, &files);
         summary.set("migrations_during_run", comm.sum((self.pipeline.counters.migrations_in - migrations_at_start) as f64) as u64);
-        if conservation {
+        if let Some(m) = &monitor {
             summary.set("conservation_checked_steps", self.step - start_step);
-            summary.set("momentum_balance_checked", momentum_checked);
-            summary.set("max_momentum_drift", max_momentum_drift);
+            summary.set("momentum_balance_checked", m.momentum_checked);
+            summary.set("max_momentum_drift", m.max_drift);
         }
         summary.set("end", end);
         if let Some((p, _, _)) = &restarted {
@@ -689,3 +648,100 @@ fn keep_block(mut g: Grains, comm: &Comm) -> Grains {
     g.retain_owned(&keep);
     g
 }
+
+/// The conservation check of `run.conservation_check`, every step: the grain count, and the momentum
+/// balance P(t) - P(0) = integral of (wall forces + M g) dt, the wall forces taken with the trapezoid
+/// rule, as velocity Verlet applies them. The balance holds to round-off when every force on the
+/// grains is a pair force, a wall's normal force or gravity: so it is checked only with frictionless
+/// walls (or none) and without local damping, which is not a pair force.
+struct ConservationMonitor {
+    reference: Measurement,
+    momentum_checked: bool,
+    prev_push: Vector3<f64>,
+    impulse: Vector3<f64>,
+    max_drift: f64,
+}
+
+impl ConservationMonitor {
+    /// Relative momentum-balance error that stops the run: far above the round-off of many steps
+    /// (seen: 3e-14 after 5000 steps), far below any real leak.
+    const MAX_DRIFT: f64 = 1e-10;
+
+    fn new(sim: &Simulation, comm: &Comm) -> Self {
+        let frictionless = sim.params.wall_pair.iter().all(|p| p.friction == 0.0) || (0..6).all(|k| !sim.walls.is_active(k));
+        Self {
+            reference: measure(sim, comm),
+            momentum_checked: frictionless && sim.params.local_damping == 0.0,
+            prev_push: Self::wall_push(&sim.walls),
+            impulse: Vector3::zeros(),
+            max_drift: 0.0,
+        }
+    }
+
+    /// Total force of the walls on the grains [N].
+    fn wall_push(w: &Walls) -> Vector3<f64> {
+        (0..6).map(|k| w.inward(k) * w.force[k]).sum()
+    }
+
+    fn check(&mut self, sim: &Simulation, comm: &Comm) -> Result<(), SimError> {
+        let m = measure(sim, comm);
+        let r0 = &self.reference;
+        if m.grains != r0.grains {
+            return Err(SimError::Conservation { step: sim.step, what: format!("{} grains, started with {}", m.grains, r0.grains) });
+        }
+        if self.momentum_checked {
+            let dt = sim.params.dt;
+            let now = Self::wall_push(&sim.walls);
+            self.impulse += (self.prev_push + now) * (0.5 * dt) + sim.params.gravity * (r0.total_mass * dt);
+            self.prev_push = now;
+            let scale = (r0.momentum_scale + m.momentum_scale + self.impulse.norm()).max(f64::MIN_POSITIVE);
+            let drift = (m.momentum - r0.momentum - self.impulse).norm() / scale;
+            self.max_drift = self.max_drift.max(drift);
+            if drift > Self::MAX_DRIFT {
+                return Err(SimError::Conservation { step: sim.step, what: format!("momentum balance off by {drift:.3e} of its scale") });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// When checkpoints are due: by steps and simulated time (the same decision on every rank), or by
+/// rank 0's wall clock at a time-series row (shared through a reduction).
+struct CheckpointSchedule {
+    every_steps: u64,
+    sim_interval: Option<f64>,
+    wall_interval_s: f64,
+    next_time: f64,
+    last_wall: Instant,
+}
+
+impl CheckpointSchedule {
+    fn new(c: &crate::case::CheckpointSection, time: f64) -> Self {
+        Self {
+            every_steps: c.every_steps,
+            sim_interval: c.sim_interval,
+            wall_interval_s: c.wall_interval_s,
+            next_time: c.sim_interval.map_or(f64::INFINITY, |dt| time + dt),
+            last_wall: Instant::now(),
+        }
+    }
+
+    /// Whether a checkpoint is due after `step` at simulated `time`; collective when `series_row`.
+    fn due(&mut self, step: u64, time: f64, series_row: bool, comm: &Comm) -> bool {
+        let mut due = (self.every_steps > 0 && step % self.every_steps == 0) || time >= self.next_time;
+        if series_row && self.wall_interval_s > 0.0 {
+            let mine = comm.is_root() && self.last_wall.elapsed().as_secs_f64() >= self.wall_interval_s;
+            due |= comm.max_u64(mine as u64) == 1;
+        }
+        if due {
+            self.last_wall = Instant::now();
+            if let Some(dt) = self.sim_interval {
+                while self.next_time <= time {
+                    self.next_time += dt;
+                }
+            }
+        }
+        due
+    }
+}
+
