@@ -172,30 +172,14 @@ impl Simulation {
     /// Builds the initial state of `case` (random placement or a packing file) on every rank.
     pub fn from_case(case: &Case, comm: &Comm) -> Result<Simulation, SimError> {
         let gs = &case.grains;
-        let grain_mat = Material {
-            young: gs.young_modulus,
-            poisson: gs.poisson_ratio,
-            friction: case.grain_friction(),
-            density: gs.density,
-        };
         let b = &case.box_;
-        let wall_mat = Material {
-            young: b.wall_young_modulus.unwrap_or(gs.young_modulus),
-            poisson: b.wall_poisson_ratio.unwrap_or(gs.poisson_ratio),
-            friction: b.wall_friction_deg.map_or(grain_mat.friction, |d| d.to_radians().tan()),
-            density: 0.0,
-        };
         let (mut origin, mut size) = (b.origin, b.size);
-        let grains = match &case.protocol.initial {
-            InitialSpec::Random => packing::random_placement(
-                gs.count,
-                gs.diameter,
-                gs.diameter_spread,
-                origin,
-                size,
-                gs.density,
-                case.run.seed,
-            )?,
+        let mut grains = match &case.protocol.initial {
+            InitialSpec::Random => {
+                let mut g = packing::random_placement(gs.count, gs.diameter, gs.diameter_spread, origin, size, gs.density, case.run.seed)?;
+                packing::random_velocities(&mut g, gs.initial_speed, case.run.seed);
+                g
+            }
             InitialSpec::File { path } => {
                 let p = packing_txt::read(path)?;
                 if let Some((lo, hi)) = p.bounds {
@@ -212,38 +196,58 @@ impl Simulation {
         // Every rank builds the same initial population (seeded or read), then keeps one contiguous
         // block of it; the first neighbour-list build balances the slabs and migrates every grain to
         // the rank whose slab holds it.
-        let mut grains = grains;
-        if case.protocol.initial == InitialSpec::Random {
-            packing::random_velocities(&mut grains, gs.initial_speed, case.run.seed);
+        grains = keep_block(grains, comm);
+        let walls = Walls::new(b.walls.as_array(), origin, size, servo_settings(case));
+        let mut sim = Self::assemble(case, grains, walls, comm);
+        if let ProtocolSpec::Compaction { compaction_friction_deg: Some(f), .. } = &case.protocol.stage {
+            sim.params.set_grain_friction(f.to_radians().tan());
         }
-        let grains = keep_block(grains, comm);
-        let servo = match case.protocol.stage {
-            ProtocolSpec::Compaction { servo_gain, max_wall_speed, .. } => ServoSettings { gain: servo_gain, max_speed: max_wall_speed },
-            ProtocolSpec::Dynamics => ServoSettings::default(),
+        Ok(sim)
+    }
+
+    /// Rebuilds a simulation of `case` from a checkpoint written by any number of ranks (collective).
+    /// The case gives the materials, the walls' modes, the time step rule and the protocol; the
+    /// checkpoint gives the state.
+    pub fn from_checkpoint(case: &Case, path: &Path, comm: &Comm) -> Result<Simulation, SimError> {
+        let r = checkpoint::read(path, comm)?;
+        let m = &r.meta;
+        let mut walls = Walls::new(case.box_.walls.as_array(), case.box_.origin, case.box_.size, servo_settings(case));
+        walls.position = m.walls[0];
+        walls.velocity = m.walls[1];
+        walls.force = m.walls[2];
+        walls.stiffness = m.walls[3];
+        let mut sim = Self::assemble(case, r.grains, walls, comm);
+        sim.params.set_grain_friction(m.friction);
+        sim.time = m.time;
+        sim.step = m.step;
+        sim.stage = Stage::from_code(m.stage).ok_or_else(|| IoError::file(path, format!("unknown stage code {}", m.stage)))?;
+        sim.pipeline.resume(r.history);
+        sim.restarted = Some((path.to_path_buf(), m.series_rows, m.snapshots));
+        Ok(sim)
+    }
+
+    /// A simulation at step 0 from this rank's grains and the walls: materials, the time step from
+    /// the smallest grain on any rank, the protocol's first stage (collective).
+    fn assemble(case: &Case, grains: Grains, walls: Walls, comm: &Comm) -> Simulation {
+        let gs = &case.grains;
+        let b = &case.box_;
+        let grain_mat = Material { young: gs.young_modulus, poisson: gs.poisson_ratio, friction: case.grain_friction(), density: gs.density };
+        let wall_mat = Material {
+            young: b.wall_young_modulus.unwrap_or(gs.young_modulus),
+            poisson: b.wall_poisson_ratio.unwrap_or(gs.poisson_ratio),
+            friction: b.wall_friction_deg.map_or(grain_mat.friction, |d| d.to_radians().tan()),
+            density: 0.0,
         };
-        let walls = Walls::new(b.walls.as_array(), origin, size, servo);
         let mut r_min = [-grains.min_radius()];
         comm.max_in_place(&mut r_min);
         let critical_dt = timestep::critical(case.dem.critical_step, -r_min[0], gs.density, gs.young_modulus, gs.poisson_ratio);
         let dt = case.dem.time_step.unwrap_or(case.dem.time_step_safety * critical_dt);
-        let mut params = DemParams::new(
-            vec![grain_mat],
-            wall_mat,
-            case.dem.damping,
-            dt,
-            Vector3::from(case.dem.gravity),
-            case.dem.skin_fraction,
-        );
+        let params = DemParams::new(vec![grain_mat], wall_mat, case.dem.damping, dt, Vector3::from(case.dem.gravity), case.dem.skin_fraction);
         let stage = match &case.protocol.stage {
             ProtocolSpec::Dynamics => Stage::Dynamics,
-            ProtocolSpec::Compaction { compaction_friction_deg, .. } => {
-                if let Some(f) = compaction_friction_deg {
-                    params.set_grain_friction(f.to_radians().tan());
-                }
-                Stage::Compacting
-            }
+            ProtocolSpec::Compaction { .. } => Stage::Compacting,
         };
-        Ok(Simulation {
+        Simulation {
             case: case.clone(),
             grains,
             contacts: Contacts::default(),
@@ -255,36 +259,7 @@ impl Simulation {
             stage,
             critical_dt,
             restarted: None,
-        })
-    }
-
-    /// Rebuilds a simulation of `case` from a checkpoint written by any number of ranks (collective).
-    pub fn from_checkpoint(case: &Case, path: &Path, comm: &Comm) -> Result<Simulation, SimError> {
-        // The case gives materials, walls' modes, time step and protocol; the checkpoint the state.
-        let mut case_nogrow = case.clone();
-        case_nogrow.protocol.initial = InitialSpec::Random;
-        case_nogrow.grains.count = 1;
-        let r = checkpoint::read(path, comm)?;
-        let mut sim = Simulation::from_case(&case_nogrow, &Comm::local())?;
-        sim.case = case.clone();
-        sim.grains = r.grains;
-        let mut r_min = [-sim.grains.min_radius()];
-        comm.max_in_place(&mut r_min);
-        let gs = &case.grains;
-        sim.critical_dt = timestep::critical(case.dem.critical_step, -r_min[0], gs.density, gs.young_modulus, gs.poisson_ratio);
-        sim.params.dt = case.dem.time_step.unwrap_or(case.dem.time_step_safety * sim.critical_dt);
-        sim.params.set_grain_friction(r.meta.friction);
-        let m = &r.meta;
-        sim.walls.position = m.walls[0];
-        sim.walls.velocity = m.walls[1];
-        sim.walls.force = m.walls[2];
-        sim.walls.stiffness = m.walls[3];
-        sim.time = m.time;
-        sim.step = m.step;
-        sim.stage = Stage::from_code(m.stage).ok_or_else(|| IoError::file(path, format!("unknown stage code {}", m.stage)))?;
-        sim.pipeline.resume(r.history);
-        sim.restarted = Some((path.to_path_buf(), m.series_rows, m.snapshots));
-        Ok(sim)
+        }
     }
 
     /// Writes a checkpoint of the current state to `path` (collective, atomic).
@@ -742,6 +717,14 @@ impl CheckpointSchedule {
             }
         }
         due
+    }
+}
+
+/// Servo settings of the case's protocol (defaults outside a compaction).
+fn servo_settings(case: &Case) -> ServoSettings {
+    match case.protocol.stage {
+        ProtocolSpec::Compaction { servo_gain, max_wall_speed, .. } => ServoSettings { gain: servo_gain, max_speed: max_wall_speed },
+        ProtocolSpec::Dynamics => ServoSettings::default(),
     }
 }
 
