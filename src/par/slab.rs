@@ -58,7 +58,7 @@ impl Slabs {
         let total = total[0];
         let mut bounds = vec![f64::NEG_INFINITY; size + 1];
         bounds[size] = f64::INFINITY;
-        if total == 0 || !(hi > lo) {
+        if total == 0 || lo.is_nan() || hi.is_nan() || hi <= lo {
             for b in bounds.iter_mut().take(size).skip(1) {
                 *b = if lo.is_finite() { lo } else { 0.0 };
             }
