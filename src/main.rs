@@ -192,7 +192,11 @@ fn run_case(case: Case, out: Option<PathBuf>, timings: bool, restart: Option<Pat
             res.last.porosity,
             fmt_box(&res.last.box_size),
             get("stage"),
-            if res.converged { "" } else { " (NOT converged: step cap reached)" }
+            match res.end {
+                EndReason::Finished => "",
+                EndReason::StepCap => " (NOT converged: step cap reached)",
+                EndReason::Interrupted => " (interrupted)",
+            }
         );
         if timings {
             eprintln!("stage times [s]: {}", get("stage_times_s"));

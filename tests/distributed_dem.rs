@@ -185,6 +185,46 @@ fn a_run_killed_between_checkpoints_restarts_from_the_last_good_one() {
 }
 
 #[test]
+fn sigterm_writes_a_checkpoint_that_continues_the_run_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!("{}\n[checkpoint]\nwall_interval_s = 0.0\n", STIRRED.replace("max_steps = 2000", "max_steps = 30000"));
+    let c = case(dir.path(), "long.toml", &text);
+    let straight = dir.path().join("straight");
+    assert!(run_mpi(2, &[c.to_str().unwrap(), "--out", straight.to_str().unwrap()]).0);
+    let stopped = dir.path().join("stopped");
+    let mut child = std::process::Command::new("mpirun")
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .args(["--oversubscribe", "-n", "2"])
+        .arg(bin())
+        .args([c.to_str().unwrap(), "--out", stopped.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once the run file exists the ranks are stepping; mpirun forwards SIGTERM to them.
+    let t = Instant::now();
+    while !stopped.join("stirred.h5").exists() && t.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    std::process::Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "an interrupted run does not exit 0");
+    assert!(err.contains("interrupted by a signal"), "{err}");
+    let s = summary(&stopped);
+    assert_eq!(s["end"], "interrupted");
+    let step = s["steps"].as_u64().unwrap();
+    assert!(step > 0 && step < 30000, "stopped midway: {step}");
+    let ckpt = stopped.join("checkpoint.h5");
+    let (ok, err) = run_mpi(2, &[c.to_str().unwrap(), "--out", stopped.to_str().unwrap(), "--restart", ckpt.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    eprintln!("SIGTERM at step {step}: checkpoint written, restart continued to the end");
+    assert!(compare_packings(&straight.join("packing.txt"), &stopped.join("packing.txt")).1, "bitwise equal after SIGTERM and restart");
+}
+
+#[test]
 fn stirred_bed_migrates_with_conserved_grain_count_and_momentum_balance() {
     let dir = tempfile::tempdir().unwrap();
     let text = STIRRED.replace("max_steps = 2000", "max_steps = 5000").replace("seed = 4", "seed = 4\nconservation_check = true");
