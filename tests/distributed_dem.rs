@@ -142,7 +142,6 @@ fn restart_equals_straight_run_on_the_same_and_another_rank_count() {
 
 #[test]
 fn a_run_killed_between_checkpoints_restarts_from_the_last_good_one() {
-    use std::os::unix::process::CommandExt;
     let dir = tempfile::tempdir().unwrap();
     let text = format!(
         "{}\n[checkpoint]\nevery_steps = 1500\nwall_interval_s = 0.0\n",
@@ -153,22 +152,9 @@ fn a_run_killed_between_checkpoints_restarts_from_the_last_good_one() {
     assert!(run_mpi(2, &[c.to_str().unwrap(), "--out", straight.to_str().unwrap()]).0);
     // Start the same run, let it write a few checkpoints, then SIGKILL the whole job.
     let killed = dir.path().join("killed");
-    let mut child = std::process::Command::new("mpirun")
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .args(["--oversubscribe", "-n", "2"])
-        .arg(bin())
-        .args([c.to_str().unwrap(), "--out", killed.to_str().unwrap()])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .process_group(0)
-        .spawn()
-        .unwrap();
+    let mut child = spawn_mpirun(2, &[c.to_str().unwrap(), "--out", killed.to_str().unwrap()]);
     let ckpt = killed.join("checkpoint.h5");
-    let t = Instant::now();
-    while !ckpt.exists() && t.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for(&ckpt, Duration::from_secs(60));
     std::thread::sleep(Duration::from_millis(700));
     let pgid = child.id() as i32;
     std::process::Command::new("kill").args(["-KILL", "--", &format!("-{pgid}")]).status().unwrap();
@@ -192,21 +178,9 @@ fn sigterm_writes_a_checkpoint_that_continues_the_run_exactly() {
     let straight = dir.path().join("straight");
     assert!(run_mpi(2, &[c.to_str().unwrap(), "--out", straight.to_str().unwrap()]).0);
     let stopped = dir.path().join("stopped");
-    let mut child = std::process::Command::new("mpirun")
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .args(["--oversubscribe", "-n", "2"])
-        .arg(bin())
-        .args([c.to_str().unwrap(), "--out", stopped.to_str().unwrap()])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_mpirun(2, &[c.to_str().unwrap(), "--out", stopped.to_str().unwrap()]);
     // Once the run file exists the ranks are stepping; mpirun forwards SIGTERM to them.
-    let t = Instant::now();
-    while !stopped.join("stirred.h5").exists() && t.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for(&stopped.join("stirred.h5"), Duration::from_secs(60));
     std::thread::sleep(Duration::from_millis(500));
     std::process::Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
     let out = child.wait_with_output().unwrap();

@@ -216,19 +216,19 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
         owned: b - a,
     };
     let mine = |id: u64| (a as u64..b as u64).contains(&id);
+    // Rows of (id, id-or-wall, sx, sy, sz), kept when their first id (or either, for pairs) is ours.
+    let rows = |name: &str| -> Result<Array2<f64>, IoError> { f.dataset(name).map_err(&h)?.read_2d().map_err(&h) };
+    let shear = |r: &ndarray::ArrayView1<f64>| Vector3::new(r[2], r[3], r[4]);
     let mut history = History::default();
-    let ph: Array2<f64> = f.dataset("pair_history").map_err(&h)?.read_2d().map_err(&h)?;
-    for row in ph.rows() {
-        let (i, j) = (row[0].to_bits(), row[1].to_bits());
+    for r in rows("pair_history")?.rows() {
+        let (i, j) = (r[0].to_bits(), r[1].to_bits());
         if mine(i) || mine(j) {
-            history.pairs.push(((i, j), Vector3::new(row[2], row[3], row[4])));
+            history.pairs.push(((i, j), shear(&r)));
         }
     }
-    let wh: Array2<f64> = f.dataset("wall_history").map_err(&h)?.read_2d().map_err(&h)?;
-    for row in wh.rows() {
-        let i = row[0].to_bits();
-        if mine(i) {
-            history.walls.push(((i, row[1] as u8), Vector3::new(row[2], row[3], row[4])));
+    for r in rows("wall_history")?.rows() {
+        if mine(r[0].to_bits()) {
+            history.walls.push(((r[0].to_bits(), r[1] as u8), shear(&r)));
         }
     }
     history.normalize();

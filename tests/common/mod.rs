@@ -89,6 +89,31 @@ pub fn mpirun(n: usize, args: &[&str]) -> Option<(bool, String, String)> {
     Some((out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned()))
 }
 
+/// Starts `mpirun -n N swell-hpc ARGS` in the background (in its own process group, so that the
+/// whole job can be signalled), with stderr piped.
+pub fn spawn_mpirun(n: usize, args: &[&str]) -> std::process::Child {
+    use std::os::unix::process::CommandExt;
+    std::process::Command::new("mpirun")
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .args(["--oversubscribe", "-n", &n.to_string()])
+        .arg(bin())
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .expect("start mpirun")
+}
+
+/// Waits until `path` exists (at most `limit`).
+pub fn wait_for(path: &std::path::Path, limit: std::time::Duration) {
+    let t = std::time::Instant::now();
+    while !path.exists() && t.elapsed() < limit {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 /// Project root (for the shipped case files).
 pub fn root() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
