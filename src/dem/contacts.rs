@@ -30,10 +30,3 @@ pub struct Contacts {
     /// Number of rebuilds so far.
     pub rebuilds: u64,
 }
-
-impl Contacts {
-    /// Number of touching grain-grain pairs (non-zero history is not needed: recomputed by the step).
-    pub fn len_pairs(&self) -> usize {
-        self.pair_i.len()
-    }
-}

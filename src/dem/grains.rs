@@ -104,11 +104,6 @@ impl Grains {
         (0..self.owned).map(|i| self.kinetic_energy_of(i)).sum()
     }
 
-    /// Linear momentum of the owned grains [kg m/s] (local sum).
-    pub fn momentum(&self) -> Vector3<f64> {
-        (0..self.owned).map(|i| self.vel[i] * self.mass[i]).sum()
-    }
-
     /// Index of the first owned grain whose state is not finite, if any.
     pub fn first_non_finite(&self) -> Option<usize> {
         (0..self.owned).find(|&i| {

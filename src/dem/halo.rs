@@ -30,8 +30,6 @@ pub struct HaloLists {
     pub from_below: usize,
     /// Ghosts received from rank + 1 (stored after those from below).
     pub from_above: usize,
-    /// Grains that arrived here by migration in the last rebuild.
-    pub migrated_in: u64,
 }
 
 /// Moves every owned grain to the rank whose slab holds its centre, with its histories. Collective;

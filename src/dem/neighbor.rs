@@ -140,6 +140,11 @@ pub fn outside_skin(x: &Vector3<f64>, x0: &Vector3<f64>, r: f64, r0: f64, half: 
     room < 0.0 || (x - x0).norm_squared() > room * room
 }
 
+/// Whether some wall has moved more than half the skin since the list in `c` was built.
+pub fn walls_moved(c: &Contacts, w: &Walls) -> bool {
+    (0..6).any(|k| (w.position[k] - c.ref_walls[k]).abs() > 0.5 * c.skin)
+}
+
 /// Scratch memory of the cell list.
 #[derive(Debug, Default)]
 pub struct NeighborSearch {
@@ -158,12 +163,7 @@ impl NeighborSearch {
             return true;
         }
         let half = 0.5 * c.skin;
-        for k in 0..6 {
-            if (w.position[k] - c.ref_walls[k]).abs() > half {
-                return true;
-            }
-        }
-        (0..g.owned).any(|i| outside_skin(&g.pos[i], &c.ref_pos[i], g.radius[i], c.ref_radius[i], half))
+        walls_moved(c, w) || (0..g.owned).any(|i| outside_skin(&g.pos[i], &c.ref_pos[i], g.radius[i], c.ref_radius[i], half))
     }
 
     /// Rebuilds the candidate lists over owned and ghost grains with the given `skin` [m] (the same on

@@ -5,7 +5,7 @@ use super::contacts::Contacts;
 use super::grains::{sphere_volume, Grains};
 use super::material::{effective_mass, effective_modulus, effective_shear_modulus, pair_friction, Material};
 use super::halo::{self, HaloLists};
-use super::neighbor::{outside_skin, History, NeighborSearch};
+use super::neighbor::{outside_skin, walls_moved, History, NeighborSearch};
 use super::volume::{cap_volume, lens_volume};
 use super::walls::Walls;
 use super::DemError;
@@ -81,8 +81,6 @@ pub struct StepReport {
     pub contacts: u64,
     /// Touching contacts of owned grains with walls.
     pub wall_contacts: u64,
-    /// Sum of the magnitudes of the contact forces counted here [N] (local, for diagnostics).
-    pub contact_force_sum: f64,
     /// Elastic energy of the contacts of owned grains, half of each pair to each grain [J] (local).
     pub elastic_energy: f64,
     /// Whether the neighbour list was rebuilt in this step.
@@ -243,17 +241,13 @@ impl DemPipeline {
         // Drift, and in the same pass the skin test of the neighbour list (see `neighbor`): a grain
         // whose displacement plus growth since the last build exceeds half the skin forces a rebuild.
         let half = 0.5 * c.skin;
-        let mut moved_too_far = c.ref_pos.len() != g.owned;
-        if !moved_too_far {
-            for i in 0..g.owned {
-                let v = g.vel[i];
-                g.pos[i] += v * dt;
+        let listed = c.ref_pos.len() == g.owned;
+        let mut moved_too_far = !listed;
+        for i in 0..g.owned {
+            let v = g.vel[i];
+            g.pos[i] += v * dt;
+            if listed {
                 moved_too_far |= outside_skin(&g.pos[i], &c.ref_pos[i], g.radius[i], c.ref_radius[i], half);
-            }
-        } else {
-            for i in 0..g.owned {
-                let v = g.vel[i];
-                g.pos[i] += v * dt;
             }
         }
         let t1 = Instant::now();
@@ -264,8 +258,7 @@ impl DemPipeline {
         self.times.walls += (t2 - t1).as_secs_f64();
 
         halo::forward(g, &self.halo, comm, &mut self.halo_buf);
-        let walls_moved = (0..6).any(|k| (w.position[k] - c.ref_walls[k]).abs() > half);
-        let local = self.force_rebuild || moved_too_far || walls_moved;
+        let local = self.force_rebuild || moved_too_far || walls_moved(c, w);
         let flags = comm.max_u64(local as u64 | (stop as u64) << 1);
         self.times.halo += t2.elapsed().as_secs_f64();
         let rebuilt = flags & 1 != 0;
@@ -386,9 +379,6 @@ impl DemPipeline {
                 pg.contact_force[i] += mag;
                 pg.energy[i] += 0.5 * f.elastic_energy;
                 pg.energy[j] += 0.5 * f.elastic_energy;
-                if i < owned {
-                    rep.contact_force_sum += mag;
-                }
             }
         }
         for s in self.wall_sums.iter_mut() {
@@ -413,7 +403,6 @@ impl DemPipeline {
                 let mag = f.force_i.norm();
                 pg.contact_force[i] += mag;
                 pg.energy[i] += f.elastic_energy;
-                rep.contact_force_sum += mag;
             }
         }
         if record {

@@ -48,8 +48,6 @@ pub struct Restored {
     pub meta: Meta,
     pub grains: Grains,
     pub history: History,
-    /// Total number of grains in the checkpoint.
-    pub total: usize,
 }
 
 fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> IoError + '_ {
@@ -232,5 +230,5 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
         }
     }
     history.normalize();
-    Ok(Restored { meta, grains: g, history, total })
+    Ok(Restored { meta, grains: g, history })
 }

@@ -65,25 +65,23 @@ impl Comm {
 
     /// Element-wise sum over all ranks, in place.
     pub fn sum_in_place(&self, x: &mut [f64]) {
-        if let Some(w) = self.multi() {
-            let send = x.to_vec();
-            w.all_reduce_into(&send[..], x, SystemOperation::sum());
-        }
+        self.reduce_in_place(x, SystemOperation::sum());
     }
 
     /// Element-wise minimum over all ranks, in place.
     pub fn min_in_place(&self, x: &mut [f64]) {
-        if let Some(w) = self.multi() {
-            let send = x.to_vec();
-            w.all_reduce_into(&send[..], x, SystemOperation::min());
-        }
+        self.reduce_in_place(x, SystemOperation::min());
     }
 
     /// Element-wise maximum over all ranks, in place.
     pub fn max_in_place(&self, x: &mut [f64]) {
+        self.reduce_in_place(x, SystemOperation::max());
+    }
+
+    fn reduce_in_place(&self, x: &mut [f64], op: SystemOperation) {
         if let Some(w) = self.multi() {
             let send = x.to_vec();
-            w.all_reduce_into(&send[..], x, SystemOperation::max());
+            w.all_reduce_into(&send[..], x, op);
         }
     }
 
@@ -211,16 +209,6 @@ impl Comm {
             w.process_at_rank(0).send_with_tag(mine, 31);
             Vec::new()
         }
-    }
-
-    /// Broadcasts rank 0's bytes to all ranks.
-    pub fn broadcast_bytes(&self, bytes: &mut Vec<u8>) {
-        let Some(w) = &self.world else { return };
-        let root = w.process_at_rank(0);
-        let mut len = bytes.len() as u64;
-        root.broadcast_into(&mut len);
-        bytes.resize(len as usize, 0);
-        root.broadcast_into(&mut bytes[..]);
     }
 
     /// Ends every rank of the job at once with `code` (MPI_Abort): the way a rank that failed alone
