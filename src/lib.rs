@@ -17,5 +17,8 @@
 pub mod case;
 pub mod dem;
 pub mod io;
+pub mod linalg;
 pub mod par;
+pub mod pore;
 pub mod sim;
+pub mod tri;

@@ -1,0 +1,1 @@
+//! Sparse linear algebra: hypre (BoomerAMG) wrapper and a direct reference solver.

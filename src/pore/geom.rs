@@ -1,0 +1,1 @@
+//! Cell and facet geometry kernels.

@@ -1,0 +1,3 @@
+//! Pore-unit assembly on the regular triangulation.
+pub mod geom;
+pub mod shape;

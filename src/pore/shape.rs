@@ -1,0 +1,1 @@
+//! Pore-unit shape library and capillary pressure-saturation law.

@@ -1,0 +1,1 @@
+//! Regular (weighted Delaunay) triangulation in 3-D.
