@@ -1,0 +1,641 @@
+//! The incremental regular triangulation (see the module doc of [`crate::tri`]).
+//!
+//! Cells are stored as four vertex indices and four neighbour cells; neighbour `i` is across the
+//! facet opposite vertex `i`. A finite cell is positively oriented: `orient_3d(v0, v1, v2, v3) > 0`.
+//! An infinite cell has [`INF`] at one position and is oriented so that putting a point beyond its
+//! hull facet in that position gives a positive orientation.
+
+use geogram_predicates as gp;
+use std::sync::Once;
+use thiserror::Error;
+
+/// The infinite vertex.
+pub const INF: u32 = u32::MAX;
+/// No cell (a hidden or not yet inserted vertex) / no vertex.
+pub const NONE: u32 = u32::MAX - 1;
+
+static INIT: Once = Once::new();
+
+fn init_predicates() {
+    INIT.call_once(gp::initialize);
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum TriError {
+    #[error("triangulation needs at least 4 points that are not coplanar (got {points} points)")]
+    Degenerate { points: usize },
+    #[error("weights and points differ in length ({weights} weights, {points} points)")]
+    Length { points: usize, weights: usize },
+    #[error("point {index} is not finite")]
+    NonFinite { index: usize },
+}
+
+/// What [`Triangulation::check_invariants`] counted; all error counts are zero for a valid
+/// regular triangulation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Invariants {
+    pub finite_cells: usize,
+    pub infinite_cells: usize,
+    pub vertices: usize,
+    pub hidden: usize,
+    /// Finite cells with orient_3d <= 0.
+    pub bad_orientation: usize,
+    /// Neighbour links that are not mirrored or whose shared facets differ.
+    pub bad_adjacency: usize,
+    /// Facets whose opposite vertex is in conflict with the cell on the other side.
+    pub non_regular: usize,
+    /// Vertices whose recorded incident cell is dead or does not contain them.
+    pub bad_vertex_links: usize,
+}
+
+impl Invariants {
+    pub fn ok(&self) -> bool {
+        self.bad_orientation == 0 && self.bad_adjacency == 0 && self.non_regular == 0 && self.bad_vertex_links == 0
+    }
+}
+
+/// A 3-D regular triangulation of weighted points (topology and the predicates' inputs only).
+#[derive(Debug, Clone)]
+pub struct Triangulation {
+    /// Point coordinates [m], in the caller's order (which fixes the symbolic perturbation).
+    pts: Vec<[f64; 3]>,
+    /// Lifted heights |x|^2 - w [m^2].
+    h: Vec<f64>,
+    cells: Vec<[u32; 4]>,
+    nbr: Vec<[u32; 4]>,
+    alive: Vec<bool>,
+    free: Vec<u32>,
+    /// One live cell incident to each vertex, or NONE when the point is hidden.
+    vcell: Vec<u32>,
+    // Scratch for insertion.
+    stamp: Vec<u32>,
+    conflict: Vec<bool>,
+    gen: u32,
+    rng: u64,
+    last: u32,
+    stack: Vec<u32>,
+    dead: Vec<u32>,
+    bnd: Vec<(u32, u32)>,
+    links: Vec<(u64, u32, u32)>,
+    made: Vec<u32>,
+}
+
+#[inline]
+fn edge_key(a: u32, b: u32) -> u64 {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    ((lo as u64) << 32) | hi as u64
+}
+
+impl Triangulation {
+    /// Builds the regular triangulation of `points` with `weights` [m^2] (R^2 for a sphere of
+    /// radius R; zero weights give the Delaunay triangulation), inserting in [`super::brio_order`]
+    /// with `seed`. The result does not depend on the seed, only the time it takes.
+    pub fn build(points: &[[f64; 3]], weights: &[f64], seed: u64) -> Result<Self, TriError> {
+        let order = super::brio_order(points, seed);
+        Self::build_in_order(points, weights, &order)
+    }
+
+    /// Builds by inserting the points in the given `order` (a permutation of 0..n).
+    pub fn build_in_order(points: &[[f64; 3]], weights: &[f64], order: &[u32]) -> Result<Self, TriError> {
+        init_predicates();
+        let n = points.len();
+        if weights.len() != n {
+            return Err(TriError::Length { points: n, weights: weights.len() });
+        }
+        if let Some(i) = points.iter().zip(weights).position(|(p, w)| !(p.iter().all(|x| x.is_finite()) && w.is_finite())) {
+            return Err(TriError::NonFinite { index: i });
+        }
+        let h = points.iter().zip(weights).map(|(p, w)| p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - w).collect();
+        let cap = 7 * n + 16;
+        let mut t = Self {
+            pts: points.to_vec(),
+            h,
+            cells: Vec::with_capacity(cap),
+            nbr: Vec::with_capacity(cap),
+            alive: Vec::with_capacity(cap),
+            free: Vec::new(),
+            vcell: vec![NONE; n],
+            stamp: Vec::with_capacity(cap),
+            conflict: Vec::with_capacity(cap),
+            gen: 0,
+            rng: 0x9e37_79b9_7f4a_7c15,
+            last: 0,
+            stack: Vec::new(),
+            dead: Vec::new(),
+            bnd: Vec::new(),
+            links: Vec::new(),
+            made: Vec::new(),
+        };
+        let first = t.initial_simplex(order)?;
+        for &p in order {
+            if !first.contains(&p) {
+                t.insert(p);
+            }
+        }
+        Ok(t)
+    }
+
+    /// Number of input points.
+    pub fn num_points(&self) -> usize {
+        self.pts.len()
+    }
+
+    /// Coordinates of point `i` [m].
+    pub fn point(&self, i: u32) -> &[f64; 3] {
+        &self.pts[i as usize]
+    }
+
+    /// Whether point `i` is a vertex (not hidden by its neighbours' weights, not a duplicate).
+    pub fn is_vertex(&self, i: u32) -> bool {
+        self.vcell[i as usize] != NONE
+    }
+
+    /// Number of hidden points.
+    pub fn num_hidden(&self) -> usize {
+        self.vcell.iter().filter(|&&c| c == NONE).count()
+    }
+
+    /// Number of cell slots (live or free); cell ids are below this.
+    pub fn num_slots(&self) -> usize {
+        self.cells.len()
+    }
+
+    pub fn is_alive(&self, c: u32) -> bool {
+        self.alive[c as usize]
+    }
+
+    /// Vertices of cell `c` (may contain [`INF`]).
+    pub fn cell(&self, c: u32) -> [u32; 4] {
+        self.cells[c as usize]
+    }
+
+    /// Neighbours of cell `c`; neighbour i is across the facet opposite vertex i.
+    pub fn neighbours(&self, c: u32) -> [u32; 4] {
+        self.nbr[c as usize]
+    }
+
+    pub fn is_finite(&self, c: u32) -> bool {
+        !self.cells[c as usize].contains(&INF)
+    }
+
+    /// Ids of the live finite cells, ascending.
+    pub fn finite_cells(&self) -> impl Iterator<Item = u32> + '_ {
+        (0..self.cells.len() as u32).filter(move |&c| self.alive[c as usize] && self.is_finite(c))
+    }
+
+    /// Index of `c` in the neighbour list of `n` (n must be a neighbour of c).
+    pub fn mirror_index(&self, c: u32, n: u32) -> usize {
+        let k = self.nbr[n as usize].iter().position(|&x| x == c);
+        debug_assert!(k.is_some(), "cells {c} and {n} are not neighbours");
+        k.unwrap_or(0)
+    }
+
+    fn next_rand(&mut self) -> u64 {
+        // xorshift64*: only used to vary the walk's facet order.
+        self.rng ^= self.rng >> 12;
+        self.rng ^= self.rng << 25;
+        self.rng ^= self.rng >> 27;
+        self.rng.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+
+    fn new_cell(&mut self, v: [u32; 4]) -> u32 {
+        if let Some(c) = self.free.pop() {
+            self.cells[c as usize] = v;
+            self.nbr[c as usize] = [NONE; 4];
+            self.alive[c as usize] = true;
+            c
+        } else {
+            self.cells.push(v);
+            self.nbr.push([NONE; 4]);
+            self.alive.push(true);
+            self.stamp.push(0);
+            self.conflict.push(false);
+            (self.cells.len() - 1) as u32
+        }
+    }
+
+    fn orient(&self, v: &[u32; 4]) -> i16 {
+        let p = |i: usize| &self.pts[v[i] as usize];
+        gp::orient_3d(p(0), p(1), p(2), p(3))
+    }
+
+    /// Finds four affinely independent points, in insertion order, and makes the first cells.
+    fn initial_simplex(&mut self, order: &[u32]) -> Result<[u32; 4], TriError> {
+        let err = TriError::Degenerate { points: self.pts.len() };
+        let mut it = order.iter().copied();
+        let a = it.next().ok_or(err.clone_err())?;
+        let pa = self.pts[a as usize];
+        let b = order.iter().copied().find(|&i| self.pts[i as usize] != pa).ok_or(err.clone_err())?;
+        let c = order
+            .iter()
+            .copied()
+            .find(|&i| !gp::points_are_colinear_3d(&pa, &self.pts[b as usize], &self.pts[i as usize]))
+            .ok_or(err.clone_err())?;
+        let (d, o) = order
+            .iter()
+            .copied()
+            .map(|i| (i, self.orient(&[a, b, c, i])))
+            .find(|&(_, o)| o != 0)
+            .ok_or(err)?;
+        let v = if o > 0 { [a, b, c, d] } else { [b, a, c, d] };
+        let t = self.new_cell(v);
+        // The four infinite cells: vertex i replaced by INF and two others swapped, so that a point
+        // beyond facet i in the INF position is positively oriented.
+        let mut inf = [0u32; 4];
+        for (i, slot) in inf.iter_mut().enumerate() {
+            let mut w = v;
+            w[i] = INF;
+            w.swap((i + 1) % 4, (i + 2) % 4);
+            *slot = self.new_cell(w);
+        }
+        for (i, &ic) in inf.iter().enumerate() {
+            self.nbr[t as usize][i] = ic;
+            self.nbr[ic as usize][i] = t;
+        }
+        // Infinite cells are neighbours of each other across their facets that contain INF.
+        let all: Vec<u32> = inf.to_vec();
+        self.link_by_facets(&all);
+        for &x in &v {
+            self.vcell[x as usize] = t;
+        }
+        self.last = t;
+        Ok(v)
+    }
+
+    /// Sets the missing neighbour links among `cells` by matching equal facets.
+    fn link_by_facets(&mut self, cells: &[u32]) {
+        let mut keys: Vec<([u32; 3], u32, usize)> = Vec::new();
+        for &c in cells {
+            for i in 0..4 {
+                if self.nbr[c as usize][i] != NONE {
+                    continue;
+                }
+                let mut f: Vec<u32> = (0..4).filter(|&k| k != i).map(|k| self.cells[c as usize][k]).collect();
+                f.sort_unstable();
+                keys.push(([f[0], f[1], f[2]], c, i));
+            }
+        }
+        keys.sort_unstable();
+        for w in keys.chunks_exact(2) {
+            debug_assert_eq!(w[0].0, w[1].0);
+            self.nbr[w[0].1 as usize][w[0].2] = w[1].1;
+            self.nbr[w[1].1 as usize][w[1].2] = w[0].1;
+        }
+    }
+
+    /// Whether point `p` conflicts with cell `c` (the new lifted point lies below the cell's
+    /// lifted hyperplane; for an infinite cell: beyond its hull facet, or in the plane of the facet
+    /// and inside its power circle).
+    fn in_conflict(&self, c: u32, p: u32) -> bool {
+        let v = self.cells[c as usize];
+        let pp = &self.pts[p as usize];
+        if let Some(k) = v.iter().position(|&x| x == INF) {
+            let mut w = v;
+            w[k] = p;
+            let o = self.orient(&w);
+            if o != 0 {
+                return o > 0;
+            }
+            // In the plane of the hull facet: the power of p restricted to that plane is the same
+            // for this cell and for the finite cell under the facet, so ask the finite cell. This
+            // keeps ties consistent, since both go through the same symbolically perturbed test.
+            let under = self.nbr[c as usize][k];
+            self.in_conflict(under, p)
+        } else {
+            let q = |i: usize| &self.pts[v[i] as usize];
+            let hq = |i: usize| self.h[v[i] as usize];
+            gp::orient_3dlifted_SOS(q(0), q(1), q(2), q(3), pp, hq(0), hq(1), hq(2), hq(3), self.h[p as usize]) > 0
+        }
+    }
+
+    /// A cell containing `p`, by a stochastic visibility walk from the last created cell.
+    fn locate(&mut self, p: u32) -> u32 {
+        let mut c = self.last;
+        if !self.alive[c as usize] {
+            c = (0..self.cells.len() as u32).find(|&x| self.alive[x as usize]).unwrap_or(0);
+        }
+        if let Some(k) = self.cells[c as usize].iter().position(|&x| x == INF) {
+            // Start from the finite cell under an infinite one (testing all its facets).
+            c = self.nbr[c as usize][k];
+        }
+        let mut prev = NONE;
+        let limit = 4 * self.cells.len() + 64;
+        for _ in 0..limit {
+            let v = self.cells[c as usize];
+            if v.contains(&INF) {
+                // Crossed a hull facet: p is beyond it, and this infinite cell conflicts with p.
+                return c;
+            }
+            let r = (self.next_rand() & 3) as usize;
+            let mut moved = false;
+            for j in 0..4 {
+                let i = (r + j) & 3;
+                let n = self.nbr[c as usize][i];
+                if n == prev {
+                    continue;
+                }
+                let mut w = v;
+                w[i] = p;
+                if self.orient(&w) < 0 {
+                    prev = c;
+                    c = n;
+                    moved = true;
+                    break;
+                }
+            }
+            if !moved {
+                return c;
+            }
+        }
+        // The walk did not end (it cannot cycle with probability one; this is a safety net).
+        (0..self.cells.len() as u32)
+            .find(|&x| self.alive[x as usize] && self.is_finite(x) && self.contains(x, p))
+            .unwrap_or(c)
+    }
+
+    fn contains(&self, c: u32, p: u32) -> bool {
+        let v = self.cells[c as usize];
+        (0..4).all(|i| {
+            let mut w = v;
+            w[i] = p;
+            self.orient(&w) >= 0
+        })
+    }
+
+    /// Inserts point `p`; returns false when it is hidden (or duplicates a vertex).
+    fn insert(&mut self, p: u32) -> bool {
+        let start = self.locate(p);
+        let v = self.cells[start as usize];
+        let pp = self.pts[p as usize];
+        if v.iter().any(|&x| x != INF && self.pts[x as usize] == pp) {
+            // An exact duplicate: the first copy stays (documented behaviour).
+            return false;
+        }
+        if !self.in_conflict(start, p) {
+            return false;
+        }
+        self.gen = self.gen.wrapping_add(1);
+        let gen = self.gen;
+        let mut stack = std::mem::take(&mut self.stack);
+        let mut dead = std::mem::take(&mut self.dead);
+        let mut bnd = std::mem::take(&mut self.bnd);
+        stack.clear();
+        dead.clear();
+        bnd.clear();
+        self.stamp[start as usize] = gen;
+        self.conflict[start as usize] = true;
+        stack.push(start);
+        while let Some(c) = stack.pop() {
+            dead.push(c);
+            for i in 0..4 {
+                let n = self.nbr[c as usize][i];
+                if self.stamp[n as usize] == gen {
+                    if !self.conflict[n as usize] {
+                        bnd.push((c, i as u32));
+                    }
+                    continue;
+                }
+                self.stamp[n as usize] = gen;
+                let cf = self.in_conflict(n, p);
+                self.conflict[n as usize] = cf;
+                if cf {
+                    stack.push(n);
+                } else {
+                    bnd.push((c, i as u32));
+                }
+            }
+        }
+        // New cells: each boundary facet joined to p. Read everything before freeing slots.
+        let mut links = std::mem::take(&mut self.links);
+        let mut made = std::mem::take(&mut self.made);
+        links.clear();
+        made.clear();
+        let news: Vec<([u32; 4], u32, u32, usize)> = bnd
+            .iter()
+            .map(|&(c, i)| {
+                let mut w = self.cells[c as usize];
+                w[i as usize] = p;
+                let out = self.nbr[c as usize][i as usize];
+                let back = self.mirror_index(c, out);
+                (w, out, i, back)
+            })
+            .collect();
+        let mut old: Vec<u32> = Vec::with_capacity(4 * dead.len());
+        for &c in &dead {
+            old.extend(self.cells[c as usize].iter().copied().filter(|&x| x != INF));
+            self.alive[c as usize] = false;
+            self.free.push(c);
+        }
+        for (w, out, i, back) in news {
+            let nc = self.new_cell(w);
+            self.nbr[nc as usize][i as usize] = out;
+            self.nbr[out as usize][back] = nc;
+            for k in 0..4 {
+                if k != i as usize {
+                    // The facet opposite w[k] contains p and the boundary-facet edge without w[k].
+                    let e: Vec<u32> = (0..4).filter(|&m| m != k && m != i as usize).map(|m| w[m]).collect();
+                    links.push((edge_key(e[0], e[1]), nc, k as u32));
+                }
+            }
+            made.push(nc);
+        }
+        links.sort_unstable();
+        for pair in links.chunks_exact(2) {
+            debug_assert_eq!(pair[0].0, pair[1].0, "cavity boundary is not closed");
+            self.nbr[pair[0].1 as usize][pair[0].2 as usize] = pair[1].1;
+            self.nbr[pair[1].1 as usize][pair[1].2 as usize] = pair[0].1;
+        }
+        for &nc in &made {
+            for &x in &self.cells[nc as usize] {
+                if x != INF {
+                    self.vcell[x as usize] = nc;
+                }
+            }
+        }
+        // Vertices of deleted cells that are on no new cell are now hidden.
+        for &x in &old {
+            let vc = self.vcell[x as usize];
+            if vc != NONE && !(self.alive[vc as usize] && self.cells[vc as usize].contains(&x)) {
+                self.vcell[x as usize] = NONE;
+            }
+        }
+        self.last = *made.last().unwrap_or(&self.last);
+        self.stack = stack;
+        self.dead = dead;
+        self.bnd = bnd;
+        self.links = links;
+        self.made = made;
+        true
+    }
+
+    /// Whether the facet of finite-or-infinite cell `c` opposite local vertex `i` is locally
+    /// regular: the vertex of the neighbour opposite that facet is not in conflict with `c`.
+    fn facet_regular(&self, c: u32, i: usize) -> bool {
+        let n = self.nbr[c as usize][i];
+        let k = self.mirror_index(c, n);
+        let q = self.cells[n as usize][k];
+        if q == INF {
+            // The opposite vertex is infinite: an infinite cell c' beyond a hull facet; nothing to test.
+            return true;
+        }
+        !self.in_conflict(c, q)
+    }
+
+    /// Checks every invariant: orientation of every finite cell, adjacency symmetry (mirrored links
+    /// across identical facets), the empty-orthosphere property of every facet (local regularity,
+    /// which implies global regularity for a triangulation of a convex hull), and vertex-to-cell
+    /// links. O(cells) exact predicates.
+    pub fn check_invariants(&self) -> Invariants {
+        let mut r = Invariants::default();
+        for c in 0..self.cells.len() as u32 {
+            if !self.alive[c as usize] {
+                continue;
+            }
+            let v = self.cells[c as usize];
+            if v.contains(&INF) {
+                r.infinite_cells += 1;
+            } else {
+                r.finite_cells += 1;
+                if self.orient(&v) <= 0 {
+                    r.bad_orientation += 1;
+                }
+            }
+            for i in 0..4 {
+                let n = self.nbr[c as usize][i];
+                if n == NONE || !self.alive[n as usize] {
+                    r.bad_adjacency += 1;
+                    continue;
+                }
+                let Some(k) = self.nbr[n as usize].iter().position(|&x| x == c) else {
+                    r.bad_adjacency += 1;
+                    continue;
+                };
+                let mut fa: Vec<u32> = (0..4).filter(|&m| m != i).map(|m| v[m]).collect();
+                let w = self.cells[n as usize];
+                let mut fb: Vec<u32> = (0..4).filter(|&m| m != k).map(|m| w[m]).collect();
+                fa.sort_unstable();
+                fb.sort_unstable();
+                if fa != fb {
+                    r.bad_adjacency += 1;
+                    continue;
+                }
+                if !self.facet_regular(c, i) {
+                    r.non_regular += 1;
+                }
+            }
+        }
+        for (x, &vc) in self.vcell.iter().enumerate() {
+            if vc == NONE {
+                r.hidden += 1;
+            } else {
+                r.vertices += 1;
+                if !(self.alive[vc as usize] && self.cells[vc as usize].contains(&(x as u32))) {
+                    r.bad_vertex_links += 1;
+                }
+            }
+        }
+        r
+    }
+
+    /// Replaces the coordinates and weights (same points, moved or grown) keeping the topology.
+    pub fn update_points(&mut self, points: &[[f64; 3]], weights: &[f64]) -> Result<(), TriError> {
+        if points.len() != self.pts.len() || weights.len() != self.pts.len() {
+            return Err(TriError::Length { points: points.len(), weights: weights.len() });
+        }
+        for (i, (p, w)) in points.iter().zip(weights).enumerate() {
+            if !(p.iter().all(|x| x.is_finite()) && w.is_finite()) {
+                return Err(TriError::NonFinite { index: i });
+            }
+            self.pts[i] = *p;
+            self.h[i] = p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - w;
+        }
+        Ok(())
+    }
+
+    /// The rebuild criterion: after [`Self::update_points`], the number of finite cells that turned
+    /// over (orient_3d <= 0) plus the number of facets that are no longer locally regular. Zero means
+    /// the kept topology is exactly the regular triangulation of the new points (hidden points
+    /// aside: a hidden point that has become visible is not detected; see `crate::pore`), so the
+    /// pore-unit assembly can keep its cells and only recompute geometry.
+    pub fn count_non_regular(&self) -> usize {
+        let r = self.check_invariants();
+        r.bad_orientation + r.non_regular / 2
+    }
+}
+
+impl TriError {
+    fn clone_err(&self) -> TriError {
+        match self {
+            TriError::Degenerate { points } => TriError::Degenerate { points: *points },
+            TriError::Length { points, weights } => TriError::Length { points: *points, weights: *weights },
+            TriError::NonFinite { index } => TriError::NonFinite { index: *index },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn predicate_sign_conventions() {
+        init_predicates();
+        let a = [0.0, 0.0, 0.0];
+        let b = [1.0, 0.0, 0.0];
+        let c = [0.0, 1.0, 0.0];
+        let d = [0.0, 0.0, 1.0];
+        assert_eq!(gp::orient_3d(&a, &b, &c, &d), 1);
+        let lift = |p: &[f64; 3]| p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+        let inside = [0.2, 0.2, 0.2];
+        let outside = [2.0, 2.0, 2.0];
+        assert_eq!(gp::orient_3dlifted_SOS(&a, &b, &c, &d, &inside, 0.0, 1.0, 1.0, 1.0, lift(&inside)), 1);
+        assert_eq!(gp::orient_3dlifted_SOS(&a, &b, &c, &d, &outside, 0.0, 1.0, 1.0, 1.0, lift(&outside)), -1);
+        // The lifted test is normalised by the simplex orientation: +1 = in conflict, either way round.
+        assert_eq!(gp::orient_3dlifted_SOS(&b, &a, &c, &d, &inside, 1.0, 0.0, 1.0, 1.0, lift(&inside)), 1);
+    }
+
+    #[test]
+    fn random_points_are_regular() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let pts: Vec<[f64; 3]> = (0..2000).map(|_| [rng.gen(), rng.gen(), rng.gen()]).collect();
+        let w: Vec<f64> = (0..2000).map(|_| rng.gen_range(0.0..0.002)).collect();
+        let t = Triangulation::build(&pts, &w, 3).unwrap();
+        let inv = t.check_invariants();
+        assert!(inv.ok(), "{inv:?}");
+        assert_eq!(inv.vertices + inv.hidden, 2000);
+        // Insertion order does not change the result.
+        let t2 = Triangulation::build(&pts, &w, 99).unwrap();
+        let cells = |t: &Triangulation| {
+            let mut c: Vec<[u32; 4]> = t
+                .finite_cells()
+                .map(|c| {
+                    let mut v = t.cell(c);
+                    v.sort_unstable();
+                    v
+                })
+                .collect();
+            c.sort_unstable();
+            c
+        };
+        assert_eq!(cells(&t), cells(&t2));
+    }
+
+    #[test]
+    fn cubic_lattice_is_regular() {
+        let mut pts = Vec::new();
+        for i in 0..8 {
+            for j in 0..8 {
+                for k in 0..8 {
+                    pts.push([i as f64, j as f64, k as f64]);
+                }
+            }
+        }
+        let w = vec![0.0; pts.len()];
+        let t = Triangulation::build(&pts, &w, 5).unwrap();
+        let inv = t.check_invariants();
+        assert!(inv.ok(), "{inv:?}");
+        assert_eq!(inv.hidden, 0);
+    }
+}
