@@ -34,6 +34,86 @@ pub struct Case {
     pub output: OutputSection,
     /// When the run writes restartable checkpoints.
     pub checkpoint: CheckpointSection,
+    /// The pore-unit assembly, built on the final packing; absent = no pore network.
+    pub pores: Option<PoresSection>,
+}
+
+/// How the wall regions enter the pore network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallCells {
+    /// The void between the outermost grains and each wall is part of the network (default).
+    InNetwork,
+    /// Cells that touch a wall are left out, as in the reference implementation (for comparison).
+    Excluded,
+}
+
+/// Which radius a throat gets (spec 3.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ThroatRadiusModel {
+    /// Circle in the facet tangent to the three sphere sections (default; entry pressure 2 gamma / r).
+    Inscribed,
+    /// Mayer-Stowe-Princen radius of the facet (entry pressure gamma / r with factor 1).
+    MayerStowePrincen,
+}
+
+/// Several facets between the same two pore units (spec 2.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MultiFacet {
+    /// Sum the conductances and fluid areas, keep the largest radius (default).
+    Combine,
+    /// Keep only the first facet in canonical order (close to the reference code).
+    First,
+}
+
+/// The pore-unit assembly: triangulation, cell geometry, merging into pore units.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PoresSection {
+    /// Whether the wall regions are part of the network.
+    pub walls: WallCells,
+    /// Throat radius model.
+    pub throat_radius: ThroatRadiusModel,
+    /// Entry-pressure factor c in P_e = c gamma / r; default 2 (the paper's 2 gamma / r).
+    pub entry_factor: f64,
+    /// Air-water surface tension [N/m]; default 0.0728 (water at 20 C).
+    pub surface_tension: f64,
+    /// Merge tetrahedra into pore units (spec 2.3); false = every cell is a unit.
+    pub merge: bool,
+    /// Largest number of cells a unit may reach before it stops growing; default 20 (spec 2.3).
+    pub max_cells_per_unit: u32,
+    /// Final merge criterion rho_max (throat radius over body radius); default 0.9.
+    pub final_ratio: f64,
+    /// Combination rule for several facets between two units.
+    pub multi_facet: MultiFacet,
+    /// A grain whose surface is closer to a wall than this fraction of its radius gets a wall vertex
+    /// on that wall (its projection); default 1.
+    pub wall_gap_fraction: f64,
+    /// Width of the triangulation halo on each side of a rank's slab, in largest grain diameters;
+    /// default 4 (checked: a too thin halo is an error, not a wrong mesh).
+    pub halo_diameters: f64,
+    /// Also write the tetrahedral mesh with cell data.
+    pub write_mesh: bool,
+}
+
+impl Default for PoresSection {
+    fn default() -> Self {
+        Self {
+            walls: WallCells::InNetwork,
+            throat_radius: ThroatRadiusModel::Inscribed,
+            entry_factor: 2.0,
+            surface_tension: 0.0728,
+            merge: true,
+            max_cells_per_unit: 20,
+            final_ratio: 0.9,
+            multi_facet: MultiFacet::Combine,
+            wall_gap_fraction: 1.0,
+            halo_diameters: 4.0,
+            write_mesh: false,
+        }
+    }
 }
 
 /// Checkpoints: written atomically to `DIR/checkpoint.h5` whenever one of the intervals has passed,
@@ -64,6 +144,7 @@ pub struct RunSection {
     /// Seed of every random draw (placement, initial velocities); same seed, same run.
     pub seed: u64,
     /// Hard cap on DEM steps; the run stops there even if the protocol has not finished.
+    /// 0 = no DEM step at all (a rigid scene: only the pore-unit assembly is built).
     pub max_steps: u64,
     /// Optional cap on simulated time [s].
     pub end_time: Option<f64>,

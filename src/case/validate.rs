@@ -53,8 +53,8 @@ impl Case {
     /// Checks every range; the first violation is returned.
     pub fn validate(&self) -> Result<(), CaseError> {
         let r = &self.run;
-        if r.max_steps == 0 {
-            return Err(bad("run.max_steps", 0, "must be >= 1"));
+        if r.max_steps == 0 && self.pores.is_none() {
+            return Err(bad("run.max_steps", 0, "must be >= 1 (0 only for a rigid scene with a [pores] section)"));
         }
         if let Some(t) = r.end_time {
             positive("run.end_time", t)?;
@@ -175,6 +175,17 @@ impl Case {
             positive("checkpoint.sim_interval", t)?;
         }
         within("checkpoint.wall_interval_s", ck.wall_interval_s, ck.wall_interval_s >= 0.0, "must be >= 0 (0 = off)")?;
+
+        if let Some(p) = &self.pores {
+            positive("pores.entry_factor", p.entry_factor)?;
+            positive("pores.surface_tension", p.surface_tension)?;
+            within("pores.final_ratio", p.final_ratio, p.final_ratio > 0.0 && p.final_ratio <= 50.0, "must be in (0, 50]")?;
+            within("pores.wall_gap_fraction", p.wall_gap_fraction, p.wall_gap_fraction >= 0.0, "must be >= 0")?;
+            within("pores.halo_diameters", p.halo_diameters, p.halo_diameters >= 1.0, "must be >= 1")?;
+            if p.max_cells_per_unit < 1 {
+                return Err(bad("pores.max_cells_per_unit", 0, "must be >= 1"));
+            }
+        }
 
         let o = &self.output;
         positive("output.progress_interval_s", o.progress_interval_s)?;

@@ -53,6 +53,7 @@ pub struct RunFile {
     path: PathBuf,
     rows: usize,
     snapshots: Vec<SnapshotInfo>,
+    pores: Option<xdmf::PoresInfo>,
 }
 
 const SCALARS: [&str; 5] = ["time", "kinetic_energy", "elastic_energy", "porosity", "unbalanced"];
@@ -78,7 +79,7 @@ impl RunFile {
         }
         file.create_group("snapshots").map_err(h)?;
         file.flush().map_err(h)?;
-        Ok(Self { file, path: path.to_path_buf(), rows: 0, snapshots: Vec::new() })
+        Ok(Self { file, path: path.to_path_buf(), rows: 0, snapshots: Vec::new(), pores: None })
     }
 
     /// Reopens the run file of a restarted run and cuts it back to what it held at the checkpoint:
@@ -118,7 +119,7 @@ impl RunFile {
             });
         }
         file.flush().map_err(h)?;
-        Ok(Self { file, path: path.to_path_buf(), rows, snapshots: snaps })
+        Ok(Self { file, path: path.to_path_buf(), rows, snapshots: snaps, pores: None })
     }
 
     /// Time-series rows written so far.
@@ -205,7 +206,82 @@ impl RunFile {
         self.file.flush().map_err(&h)?;
         self.snapshots.push(SnapshotInfo { group: name, step, time, count: total });
         if comm.is_root() {
-            xdmf::write_grains(&xdmf::sidecar_path(&self.path), &self.path, &self.snapshots)?;
+            xdmf::write_grains(&xdmf::sidecar_path(&self.path), &self.path, &self.snapshots, self.pores.as_ref())?;
+        }
+        Ok(())
+    }
+}
+
+impl RunFile {
+    /// Writes the pore-unit assembly to group `/pores` (units, throats and, with `mesh`, the cells
+    /// with their vertices): each rank writes the rows it owns; then rewrites the XDMF sidecar.
+    /// Collective.
+    pub fn write_pores(&mut self, a: &crate::pore::Assembly, mesh: bool, comm: &Comm) -> Result<(), IoError> {
+        let h = self.err();
+        let grp = self.file.create_group("pores").map_err(&h)?;
+        let nu = a.total_units as usize;
+        let nt = a.total_throats as usize;
+        let own = &a.units[..a.owned_units];
+        let u0 = own.first().map_or(0, |u| u.gid as usize);
+        let urows = u0..u0 + own.len();
+        let f1 = |name: &str, n: usize, vals: Vec<f64>, rows: std::ops::Range<usize>| -> Result<(), IoError> {
+            let ds = grp.new_dataset::<f64>().shape(n).create(name).map_err(&h)?;
+            if !rows.is_empty() {
+                ds.write_slice(&vals, rows).map_err(&h)?;
+            }
+            Ok(())
+        };
+        let fk = |name: &str, n: usize, k: usize, vals: Vec<f64>, rows: std::ops::Range<usize>| -> Result<(), IoError> {
+            let ds = grp.new_dataset::<f64>().shape((n, k)).create(name).map_err(&h)?;
+            if !rows.is_empty() {
+                let arr = Array2::from_shape_vec((rows.len(), k), vals).expect("pores shape");
+                ds.write_slice(&arr, s![rows, ..]).map_err(&h)?;
+            }
+            Ok(())
+        };
+        fk("unit_position", nu, 3, own.iter().flat_map(|u| u.position).collect(), urows.clone())?;
+        f1("unit_volume", nu, own.iter().map(|u| u.volume).collect(), urows.clone())?;
+        f1("unit_cells", nu, own.iter().map(|u| u.cells as f64).collect(), urows.clone())?;
+        f1("unit_n", nu, own.iter().map(|u| u.n as f64).collect(), urows.clone())?;
+        f1("unit_body_radius", nu, own.iter().map(|u| u.body_radius).collect(), urows.clone())?;
+        f1("unit_threshold_pressure", nu, own.iter().map(|u| u.threshold_pressure).collect(), urows.clone())?;
+        f1("unit_threshold_saturation", nu, own.iter().map(|u| u.threshold_saturation).collect(), urows.clone())?;
+        f1("unit_walls", nu, own.iter().map(|u| u.walls as f64).collect(), urows.clone())?;
+        fk("unit_wall_area", nu, 6, own.iter().flat_map(|u| u.wall_area).collect(), urows)?;
+        let ot = &a.throats[..a.owned_throats];
+        let t0 = a.first_throat as usize;
+        let trows = t0..t0 + ot.len();
+        fk("throat_units", nt, 2, ot.iter().flat_map(|t| t.units.map(|u| u as f64)).collect(), trows.clone())?;
+        f1("throat_radius", nt, ot.iter().map(|t| t.radius).collect(), trows.clone())?;
+        f1("throat_entry_pressure", nt, ot.iter().map(|t| t.entry_pressure).collect(), trows.clone())?;
+        f1("throat_fluid_area", nt, ot.iter().map(|t| t.fluid_area).collect(), trows.clone())?;
+        f1("throat_conductance_factor", nt, ot.iter().map(|t| t.conductance_factor).collect(), trows.clone())?;
+        f1("throat_facets", nt, ot.iter().map(|t| t.facets as f64).collect(), trows)?;
+        let nc = a.total_cells as usize;
+        if mesh {
+            let c0 = a.first_cell as usize;
+            let crows = c0..c0 + a.owned_cells.len();
+            let vrows = 4 * c0..4 * (c0 + a.owned_cells.len());
+            fk("cell_vertices", 4 * nc, 3, a.owned_cell_vertices.iter().flatten().copied().collect(), vrows)?;
+            let conn: Vec<u64> = (4 * c0 as u64..4 * (c0 + a.owned_cells.len()) as u64).collect();
+            let ds = grp.new_dataset::<u64>().shape((nc, 4)).create("cell_connectivity").map_err(&h)?;
+            if !crows.is_empty() {
+                let arr = Array2::from_shape_vec((crows.len(), 4), conn).expect("cells shape");
+                ds.write_slice(&arr, s![crows.clone(), ..]).map_err(&h)?;
+            }
+            f1("cell_void_volume", nc, a.owned_cells.iter().map(|c| c.void_volume).collect(), crows.clone())?;
+            f1("cell_tet_volume", nc, a.owned_cells.iter().map(|c| c.tet_volume).collect(), crows)?;
+            // The cell-to-unit map lives on rank 0 with the network.
+            let unit = a.network.as_ref().map(|n| n.unit_of.iter().map(|&u| if u == u32::MAX { -1.0 } else { u as f64 }).collect::<Vec<f64>>());
+            let ds = grp.new_dataset::<f64>().shape(nc).create("cell_unit").map_err(&h)?;
+            if let Some(u) = unit {
+                ds.write_slice(&u, 0..nc).map_err(&h)?;
+            }
+        }
+        self.file.flush().map_err(&h)?;
+        self.pores = Some(xdmf::PoresInfo { units: nu, cells: if mesh { nc } else { 0 } });
+        if comm.is_root() {
+            xdmf::write_grains(&xdmf::sidecar_path(&self.path), &self.path, &self.snapshots, self.pores.as_ref())?;
         }
         Ok(())
     }

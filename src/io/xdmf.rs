@@ -14,8 +14,17 @@ pub fn sidecar_path(h5: &Path) -> PathBuf {
     h5.with_extension("xmf")
 }
 
-/// Writes the sidecar for the grain snapshots of `h5`, atomically.
-pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo]) -> Result<(), IoError> {
+/// What the file holds of the pore-unit assembly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoresInfo {
+    pub units: usize,
+    /// Cells of the written mesh (0 = no mesh).
+    pub cells: usize,
+}
+
+/// Writes the sidecar for the grain snapshots of `h5` (and its pore units and mesh, if any),
+/// atomically.
+pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo], pores: Option<&PoresInfo>) -> Result<(), IoError> {
     let file = h5.file_name().and_then(|f| f.to_str()).unwrap_or("run.h5");
     let mut s = String::new();
     s.push_str("<?xml version=\"1.0\" ?>\n<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n<Xdmf Version=\"3.0\">\n <Domain>\n");
@@ -44,6 +53,53 @@ pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo]) -> Result<()
             t = sn.time
         );
     }
-    s.push_str("  </Grid>\n </Domain>\n</Xdmf>\n");
+    s.push_str("  </Grid>\n");
+    if let Some(p) = pores {
+        let n = p.units;
+        let attr = |s: &mut String, name: &str, ds: &str| {
+            let _ = write!(
+                s,
+                "   <Attribute Name=\"{name}\" AttributeType=\"Scalar\" Center=\"Node\">\n\
+                 \x20   <DataItem Dimensions=\"{n}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/pores/{ds}</DataItem>\n\
+                 \x20  </Attribute>\n"
+            );
+        };
+        let _ = write!(
+            s,
+            "  <Grid Name=\"pore_units\" GridType=\"Uniform\">\n\
+             \x20  <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\"/>\n\
+             \x20  <Geometry GeometryType=\"XYZ\">\n\
+             \x20   <DataItem Dimensions=\"{n} 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/pores/unit_position</DataItem>\n\
+             \x20  </Geometry>\n"
+        );
+        for (name, ds) in [("volume", "unit_volume"), ("n", "unit_n"), ("body_radius", "unit_body_radius"), ("threshold_pressure", "unit_threshold_pressure"), ("cells", "unit_cells")] {
+            attr(&mut s, name, ds);
+        }
+        s.push_str("  </Grid>\n");
+        if p.cells > 0 {
+            let c = p.cells;
+            let _ = write!(
+                s,
+                "  <Grid Name=\"cells\" GridType=\"Uniform\">\n\
+                 \x20  <Topology TopologyType=\"Tetrahedron\" NumberOfElements=\"{c}\">\n\
+                 \x20   <DataItem Dimensions=\"{c} 4\" NumberType=\"UInt\" Precision=\"8\" Format=\"HDF\">{file}:/pores/cell_connectivity</DataItem>\n\
+                 \x20  </Topology>\n\
+                 \x20  <Geometry GeometryType=\"XYZ\">\n\
+                 \x20   <DataItem Dimensions=\"{v} 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/pores/cell_vertices</DataItem>\n\
+                 \x20  </Geometry>\n",
+                v = 4 * c
+            );
+            for (name, ds) in [("void_volume", "cell_void_volume"), ("unit", "cell_unit")] {
+                let _ = write!(
+                    s,
+                    "   <Attribute Name=\"{name}\" AttributeType=\"Scalar\" Center=\"Cell\">\n\
+                     \x20   <DataItem Dimensions=\"{c}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/pores/{ds}</DataItem>\n\
+                     \x20  </Attribute>\n"
+                );
+            }
+            s.push_str("  </Grid>\n");
+        }
+    }
+    s.push_str(" </Domain>\n</Xdmf>\n");
     atomic_write(path, s.as_bytes())
 }

@@ -36,6 +36,15 @@ impl Default for ExactSum {
 }
 
 impl ExactSum {
+    /// Exactly rounded sum of `xs`, independent of their order.
+    pub fn sum_of(xs: impl IntoIterator<Item = f64>) -> f64 {
+        let mut s = Self::new();
+        for x in xs {
+            s.add(x);
+        }
+        s.value()
+    }
+
     pub fn new() -> Self {
         Self::default()
     }

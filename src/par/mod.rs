@@ -220,6 +220,16 @@ impl Comm {
         }
     }
 
+    /// Broadcasts rank 0's `data` to every rank (collective); other ranks' contents are replaced.
+    pub fn broadcast_f64(&self, data: &mut Vec<f64>) {
+        let Some(w) = self.multi() else { return };
+        let root = w.process_at_rank(0);
+        let mut len = data.len() as u64;
+        root.broadcast_into(&mut len);
+        data.resize(len as usize, 0.0);
+        root.broadcast_into(&mut data[..]);
+    }
+
     pub fn barrier(&self) {
         if let Some(w) = &self.world {
             w.barrier();

@@ -30,10 +30,52 @@ pub enum SimError {
     Dem(#[from] DemError),
     #[error(transparent)]
     Io(#[from] IoError),
+    #[error(transparent)]
+    Pore(#[from] crate::pore::PoreError),
     #[error("conservation check failed at step {step}: {what}")]
     Conservation { step: u64, what: String },
     #[error("injected fault on rank {rank} at step {step} (SWELL_HPC_FAULT)")]
     InjectedFault { rank: usize, step: u64 },
+}
+
+/// The assembly's figures for `summary.json` (rank 0 has the whole network).
+fn pore_summary(s: &mut Summary, a: &crate::pore::Assembly, build_s: f64) {
+    s.set("pore_build_time_s", build_s);
+    s.set("triangulation_time_s", a.local.triangulation_s);
+    s.set("cell_geometry_time_s", a.local.geometry_s);
+    s.set("triangulation_points", a.local.points);
+    s.set("wall_vertices", a.local.wall_points);
+    s.set("hidden_grains", a.local.hidden_grains);
+    s.set("cells", a.total_cells);
+    s.set("pore_units", a.total_units);
+    s.set("throats", a.total_throats);
+    let Some(net) = &a.network else { return };
+    let st = &net.stats;
+    s.set("network_cells", st.network_cells);
+    s.set("merged_units", st.merged_units);
+    s.set("capped_throats", st.capped_throats);
+    s.set("non_positive_void_cells", st.non_positive_cells);
+    s.set("merge_rounds", st.merge_rounds);
+    s.set("merge_time_s", st.merge_s);
+    s.set("box_volume_m3", st.box_volume);
+    s.set("cell_volume_sum_m3", st.tet_volume);
+    s.set("void_volume_m3", st.void_volume);
+    s.set("network_void_volume_m3", st.network_void_volume);
+    s.set("porosity_from_cells", st.void_volume / st.box_volume);
+    s.set("porosity_of_network", st.network_void_volume / st.box_volume);
+    let ps = [0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0];
+    let mut r: Vec<f64> = net.throats.iter().map(|t| t.radius).collect();
+    let mut n: Vec<f64> = net.units.iter().map(|u| u.n as f64).collect();
+    let mut c: Vec<f64> = net.units.iter().map(|u| u.cells as f64).collect();
+    let q = |v: &mut Vec<f64>| {
+        let q = crate::pore::quantiles(v, &ps);
+        serde_json::json!({"min": q[0], "p05": q[1], "p25": q[2], "p50": q[3], "p75": q[4], "p95": q[5], "max": q[6]})
+    };
+    s.set("throat_radius_m_quantiles", q(&mut r));
+    s.set("unit_n_quantiles", q(&mut n));
+    s.set("unit_cells_quantiles", q(&mut c));
+    let mean_n = net.units.iter().map(|u| u.n as f64).sum::<f64>() / net.units.len().max(1) as f64;
+    s.set("unit_n_mean", mean_n);
 }
 
 /// A fault injected for testing failure handling: `SWELL_HPC_FAULT=RANK:STEP` makes that rank fail
@@ -471,7 +513,20 @@ impl Simulation {
         if ckpt_path.exists() {
             files.push(ckpt_path.clone());
         }
+        let pores = match (&self.case.pores, end) {
+            (Some(ps), e) if e != EndReason::Interrupted => {
+                let t = Instant::now();
+                let a = self.build_pores(ps, comm)?;
+                let build_s = t.elapsed().as_secs_f64();
+                file.write_pores(&a, ps.write_mesh, comm)?;
+                Some((a, build_s))
+            }
+            _ => None,
+        };
         let mut summary = self.summary(comm, &row, wall, start_step, converged, &stage_steps, &files);
+        if let Some((a, build_s)) = &pores {
+            pore_summary(&mut summary, a, *build_s);
+        }
         summary.set("migrations_during_run", comm.sum((self.pipeline.counters.migrations_in - migrations_at_start) as f64) as u64);
         if let Some(m) = &monitor {
             summary.set("conservation_checked_steps", self.step - start_step);
@@ -492,6 +547,16 @@ impl Simulation {
         }
         comm.barrier();
         Ok(RunResult { summary, last: row, converged, end })
+    }
+
+    /// The pore-unit assembly of the current packing (collective).
+    pub fn build_pores(&self, ps: &crate::case::PoresSection, comm: &Comm) -> Result<crate::pore::Assembly, SimError> {
+        let g = &self.grains;
+        let owned: Vec<crate::pore::cells::GrainPoint> = (0..g.owned)
+            .map(|i| crate::pore::cells::GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] })
+            .collect();
+        let slabs = self.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(self.case.dem.slab_axis.index()));
+        Ok(crate::pore::build(&owned, &self.walls.position, &slabs, ps, comm)?)
     }
 
     /// Whether the protocol's stopping rule holds for the measured `row`.

@@ -1,0 +1,409 @@
+//! Per-rank stage of the assembly: the weighted point set (grains and wall vertices), its regular
+//! triangulation, and the geometry of every cell this rank owns.
+//!
+//! **Walls.** The six box walls are made part of the triangulation by *wall vertices* lying exactly
+//! on the wall planes: the eight box corners, the projection of every grain whose surface is within
+//! `wall_gap_fraction` x R of a wall onto that wall, and for a grain near two walls its projection
+//! onto their common edge. The hull of the point set is then the box itself, so the cells tile the
+//! box exactly and the void between the outermost grains and a wall is part of the network. A wall
+//! vertex has no solid (radius 0 in the geometry); for the combinatorics it carries the weight R^2
+//! of the grain it was projected from, so that the grain, which touches the wall, does not hide it
+//! (a zero weight would be hidden by any grain overlapping the wall). Corners have weight 0.
+//!
+//! **Void volume of a cell**, exact in sum: V_tet - sum_k Omega_k R_k^3 / 3 over its grain
+//! vertices, plus for every edge between two overlapping grains the lens volume times
+//! theta_edge / (2 pi) (the lens, counted once by each grain's sector, is rotationally symmetric
+//! about that edge, so the cells around the edge share it by dihedral angle), plus for a grain that
+//! crosses a wall its cap beyond the wall, shared among the grain's cells that have a vertex on that
+//! wall in proportion to the grain's solid angle in them. Summed over all cells this is the box
+//! volume minus the volume of the union of the spheres inside the box, provided no point lies in
+//! three spheres (pairwise lenses) and no lens crosses a wall; per cell it is exact when no sphere
+//! reaches the face opposite its centre.
+//!
+//! **Distribution.** A cell belongs to the rank whose slab contains the mean of its vertices' slab
+//! coordinates (summed in global-id order, so every rank computes the same bits). Each rank
+//! triangulates its grains plus the grains within a halo of its slab, sorted by global id (which fixes
+//! the symbolic perturbation, so that degenerate ties resolve the same way on every rank), and
+//! certifies every cell it owns: the cell's orthosphere (power centre, power radius) must not reach
+//! beyond the halo, so no grain outside the halo could conflict with it. A failed certification is
+//! an error naming the halo width, never a wrong mesh.
+
+use super::geom;
+use crate::case::{PoresSection, ThroatRadiusModel};
+use crate::par::slab::Slabs;
+use crate::par::Comm;
+use crate::tri::Triangulation;
+use nalgebra::Vector3;
+use std::f64::consts::PI;
+
+/// Number of f64 in one packed cell record.
+pub const REC_LEN: usize = 48;
+
+/// Global-id layout of the points: grains keep their ids (< base); then the 8 corners, then the
+/// face vertices (6 blocks of `base`), then the edge vertices (12 blocks of `base`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct IdSpace {
+    /// One more than the largest grain id.
+    pub base: u64,
+}
+
+/// What a point is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PointKind {
+    Grain,
+    Corner(u8),
+    /// On wall 0..6 (x_min, x_max, y_min, y_max, z_min, z_max).
+    Face(u8),
+    /// On box edge 0..12 (see [`EDGES`]).
+    Edge(u8),
+}
+
+/// The 12 box edges as pairs of walls.
+pub const EDGES: [(u8, u8); 12] =
+    [(0, 2), (0, 3), (1, 2), (1, 3), (0, 4), (0, 5), (1, 4), (1, 5), (2, 4), (2, 5), (3, 4), (3, 5)];
+
+impl IdSpace {
+    pub fn corner(&self, k: u8) -> u64 {
+        self.base + k as u64
+    }
+    pub fn face(&self, wall: u8, grain: u64) -> u64 {
+        self.base + 8 + wall as u64 * self.base + grain
+    }
+    pub fn edge(&self, e: u8, grain: u64) -> u64 {
+        self.base + 8 + 6 * self.base + e as u64 * self.base + grain
+    }
+    pub fn kind(&self, gid: u64) -> PointKind {
+        if gid < self.base {
+            PointKind::Grain
+        } else if gid < self.base + 8 {
+            PointKind::Corner((gid - self.base) as u8)
+        } else if gid < self.base + 8 + 6 * self.base {
+            PointKind::Face(((gid - self.base - 8) / self.base) as u8)
+        } else {
+            PointKind::Edge(((gid - self.base - 8 - 6 * self.base) / self.base) as u8)
+        }
+    }
+    /// Bit mask of the walls a point lies on.
+    pub fn walls_of(&self, gid: u64) -> u8 {
+        match self.kind(gid) {
+            PointKind::Grain => 0,
+            PointKind::Corner(k) => (1 << (k & 1)) | (1 << (2 + ((k >> 1) & 1))) | (1 << (4 + ((k >> 2) & 1))),
+            PointKind::Face(w) => 1 << w,
+            PointKind::Edge(e) => (1 << EDGES[e as usize].0) | (1 << EDGES[e as usize].1),
+        }
+    }
+}
+
+/// The weighted points of one rank, sorted by global id.
+#[derive(Debug, Clone, Default)]
+pub struct PointSet {
+    pub gid: Vec<u64>,
+    pub pos: Vec<[f64; 3]>,
+    /// Sphere radius [m]; 0 for wall vertices.
+    pub radius: Vec<f64>,
+    /// Triangulation weight [m^2].
+    pub weight: Vec<f64>,
+}
+
+/// A grain as the assembly sees it: global id, centre [m], radius [m].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GrainPoint {
+    pub id: u64,
+    pub pos: [f64; 3],
+    pub radius: f64,
+}
+
+/// Builds the point set of `grains` (owned and halo) inside the box `walls` (positions of x_min,
+/// x_max, ..., z_max [m]); corners only where `keep_corner` says so.
+pub fn point_set(grains: &[GrainPoint], walls: &[f64; 6], ids: IdSpace, gap_fraction: f64, keep_corner: impl Fn(&[f64; 3]) -> bool) -> PointSet {
+    let mut pts: Vec<(u64, [f64; 3], f64, f64)> = Vec::with_capacity(grains.len() * 2 + 8);
+    for k in 0..8u8 {
+        let c = [walls[(k & 1) as usize], walls[2 + ((k >> 1) & 1) as usize], walls[4 + ((k >> 2) & 1) as usize]];
+        if keep_corner(&c) {
+            pts.push((ids.corner(k), c, 0.0, 0.0));
+        }
+    }
+    for g in grains {
+        let r = g.radius;
+        let near = |w: usize| {
+            let a = w / 2;
+            let d = if w % 2 == 0 { g.pos[a] - walls[w] } else { walls[w] - g.pos[a] };
+            d - r < gap_fraction * r
+        };
+        pts.push((g.id, g.pos, r, r * r));
+        for w in 0..6 {
+            if near(w) {
+                let mut p = g.pos;
+                p[w / 2] = walls[w];
+                pts.push((ids.face(w as u8, g.id), p, 0.0, r * r));
+            }
+        }
+        for (e, &(a, b)) in EDGES.iter().enumerate() {
+            if near(a as usize) && near(b as usize) {
+                let mut p = g.pos;
+                p[a as usize / 2] = walls[a as usize];
+                p[b as usize / 2] = walls[b as usize];
+                pts.push((ids.edge(e as u8, g.id), p, 0.0, r * r));
+            }
+        }
+    }
+    pts.sort_unstable_by_key(|p| p.0);
+    pts.dedup_by_key(|p| p.0);
+    PointSet {
+        gid: pts.iter().map(|p| p.0).collect(),
+        pos: pts.iter().map(|p| p.1).collect(),
+        radius: pts.iter().map(|p| p.2).collect(),
+        weight: pts.iter().map(|p| p.3).collect(),
+    }
+}
+
+/// Geometry of one cell, in the canonical vertex order (ascending global id).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellRec {
+    /// Vertex global ids, ascending.
+    pub key: [u64; 4],
+    /// Mean slab-axis coordinate of the vertices (ownership and ordering) [m].
+    pub refc: f64,
+    /// Tetrahedron volume [m^3].
+    pub tet_volume: f64,
+    /// Void volume (see the module doc) [m^3].
+    pub void_volume: f64,
+    /// Power centre [m] (the centroid if the cell is flat).
+    pub centre: [f64; 3],
+    /// Solid angle at each vertex [sr].
+    pub omega: [f64; 4],
+    /// Radius of each vertex [m] (0 for wall vertices).
+    pub radius: [f64; 4],
+    /// Per facet (opposite vertex i): throat radius [m].
+    pub throat_radius: [f64; 4],
+    /// Per facet: fluid area [m^2].
+    pub fluid_area: [f64; 4],
+    /// Per facet: signed void volume of the pyramid from the facet to this cell's power centre [m^3].
+    pub half_void: [f64; 4],
+    /// Per facet: signed solid surface inside that pyramid [m^2].
+    pub half_surface: [f64; 4],
+}
+
+impl CellRec {
+    pub fn pack(&self, out: &mut Vec<f64>) {
+        out.extend(self.key.iter().map(|&k| k as f64));
+        out.extend([self.refc, self.tet_volume, self.void_volume]);
+        out.extend(self.centre);
+        for a in [&self.omega, &self.radius, &self.throat_radius, &self.fluid_area, &self.half_void, &self.half_surface] {
+            out.extend(a.iter());
+        }
+        out.resize(out.len() + REC_LEN - 34, 0.0);
+    }
+
+    pub fn unpack(r: &[f64]) -> Self {
+        let a4 = |o: usize| [r[o], r[o + 1], r[o + 2], r[o + 3]];
+        Self {
+            key: [r[0] as u64, r[1] as u64, r[2] as u64, r[3] as u64],
+            refc: r[4],
+            tet_volume: r[5],
+            void_volume: r[6],
+            centre: [r[7], r[8], r[9]],
+            omega: a4(10),
+            radius: a4(14),
+            throat_radius: a4(18),
+            fluid_area: a4(22),
+            half_void: a4(26),
+            half_surface: a4(30),
+        }
+    }
+}
+
+/// Counters of the local stage.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LocalStats {
+    pub points: usize,
+    pub wall_points: usize,
+    pub hidden_grains: usize,
+    pub local_cells: usize,
+    pub owned_cells: usize,
+    pub uncertified: usize,
+    pub triangulation_s: f64,
+    pub geometry_s: f64,
+}
+
+fn v3(p: &[f64; 3]) -> Vector3<f64> {
+    Vector3::new(p[0], p[1], p[2])
+}
+
+/// Local stage: triangulates `ps` and returns the records of the cells this rank owns.
+pub fn owned_cells(
+    ps: &PointSet,
+    walls: &[f64; 6],
+    slabs: &Slabs,
+    halo: (f64, f64),
+    settings: &PoresSection,
+    ids: IdSpace,
+    comm: &Comm,
+) -> Result<(Vec<CellRec>, LocalStats, Triangulation), crate::tri::TriError> {
+    let t0 = std::time::Instant::now();
+    let tri = Triangulation::build(&ps.pos, &ps.weight, 0x5eed)?;
+    let tri_s = t0.elapsed().as_secs_f64();
+    let t1 = std::time::Instant::now();
+    let axis = slabs.axis;
+    let me = comm.rank();
+    let wmax = ps.weight.iter().copied().fold(0.0, f64::max);
+    let cells: Vec<u32> = tri.finite_cells().collect();
+    // Canonical vertex order of a cell: ascending global id (= ascending local index, the point set
+    // being sorted by global id).
+    let canon = |c: u32| {
+        let mut v = tri.cell(c);
+        v.sort_unstable();
+        v
+    };
+    let refc = |v: &[u32; 4]| {
+        let x = |k: usize| ps.pos[v[k] as usize][axis];
+        ((x(0) + x(1)) + (x(2) + x(3))) * 0.25
+    };
+    // Wall caps: volume of each grain beyond each wall it crosses, and the grain's total solid
+    // angle in the local cells that have a vertex on that wall (the sharing denominators).
+    let mut cap_sum: rustc_hash::FxHashMap<(u32, u8), f64> = Default::default();
+    let cap_of = |i: usize, w: usize| {
+        let a = w / 2;
+        let d = if w % 2 == 0 { ps.pos[i][a] - walls[w] } else { walls[w] - ps.pos[i][a] };
+        geom::sphere_plane_overlap(ps.radius[i], d)
+    };
+    let mut omegas: Vec<[f64; 4]> = Vec::with_capacity(cells.len());
+    for &c in &cells {
+        let v = canon(c);
+        let x = v.map(|i| v3(&ps.pos[i as usize]));
+        let om = geom::solid_angles(&x);
+        let wall_mask = v.iter().fold(0u8, |m, &i| m | ids.walls_of(ps.gid[i as usize]));
+        if wall_mask != 0 {
+            for k in 0..4 {
+                let i = v[k] as usize;
+                if ps.radius[i] == 0.0 {
+                    continue;
+                }
+                for w in 0..6u8 {
+                    if wall_mask & (1 << w) != 0 && cap_of(i, w as usize) > 0.0 {
+                        *cap_sum.entry((v[k], w)).or_insert(0.0) += om[k];
+                    }
+                }
+            }
+        }
+        omegas.push(om);
+    }
+    let (h_lo, h_hi) = halo;
+    let mut recs = Vec::new();
+    let mut uncertified = 0usize;
+    for (ci, &c) in cells.iter().enumerate() {
+        let v = canon(c);
+        let rc = refc(&v);
+        if slabs.owner(rc) != me {
+            continue;
+        }
+        let x = v.map(|i| v3(&ps.pos[i as usize]));
+        let r = v.map(|i| ps.radius[i as usize]);
+        let w = v.map(|i| ps.weight[i as usize]);
+        let om = omegas[ci];
+        let tet = geom::tet_volume_signed(&x[0], &x[1], &x[2], &x[3]).abs();
+        let pc = geom::power_centre(&x, &w);
+        // Certification: no point outside the halo can have a smaller power at the power centre.
+        match pc {
+            Some(p) => {
+                let rho2 = (p - x[0]).norm_squared() - w[0];
+                let d = (p[axis] - h_lo).min(h_hi - p[axis]);
+                if !(d >= 0.0 && d * d - wmax >= rho2) {
+                    uncertified += 1;
+                }
+            }
+            None => {
+                if h_lo.is_finite() || h_hi.is_finite() {
+                    uncertified += 1;
+                }
+            }
+        }
+        let centre = pc.unwrap_or((x[0] + x[1] + x[2] + x[3]) * 0.25);
+        let mut void = tet;
+        for k in 0..4 {
+            void -= om[k] * r[k].powi(3) / 3.0;
+        }
+        let dih = geom::dihedral_angles(&x);
+        for (e, &(a, b)) in geom::TET_EDGES.iter().enumerate() {
+            if r[a] > 0.0 && r[b] > 0.0 {
+                let lens = geom::lens_volume(r[a], r[b], (x[a] - x[b]).norm());
+                void += lens * dih[e] / (2.0 * PI);
+            }
+        }
+        let wall_mask = v.iter().fold(0u8, |m, &i| m | ids.walls_of(ps.gid[i as usize]));
+        if wall_mask != 0 {
+            for k in 0..4 {
+                let i = v[k] as usize;
+                if r[k] == 0.0 {
+                    continue;
+                }
+                for wl in 0..6u8 {
+                    if wall_mask & (1 << wl) != 0 {
+                        let cap = cap_of(i, wl as usize);
+                        if cap > 0.0 {
+                            let tot = cap_sum.get(&(v[k], wl)).copied().unwrap_or(0.0);
+                            if tot > 0.0 {
+                                void += cap * om[k] / tot;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut throat_radius = [0.0; 4];
+        let mut fluid_area = [0.0; 4];
+        let mut half_void = [0.0; 4];
+        let mut half_surface = [0.0; 4];
+        for i in 0..4 {
+            let f: Vec<usize> = (0..4).filter(|&k| k != i).collect();
+            let fx = [x[f[0]], x[f[1]], x[f[2]]];
+            let fr = [r[f[0]], r[f[1]], r[f[2]]];
+            throat_radius[i] = match settings.throat_radius {
+                ThroatRadiusModel::Inscribed => geom::inscribed_throat_radius(&fx, &fr),
+                ThroatRadiusModel::MayerStowePrincen => geom::msp_throat_radius(&fx, &fr),
+            };
+            fluid_area[i] = geom::facet_fluid_area(&fx, &fr);
+            // Half pyramid from the facet to this cell's power centre, signed positive when the
+            // centre lies on the cell's side of the facet.
+            let side = geom::tet_volume_signed(&fx[0], &fx[1], &fx[2], &x[i]).signum();
+            let vol = geom::tet_volume_signed(&fx[0], &fx[1], &fx[2], &centre) * side;
+            let mut sv = 0.0;
+            let mut ss = 0.0;
+            for k in 0..3 {
+                if fr[k] > 0.0 {
+                    let (o1, o2) = ((k + 1) % 3, (k + 2) % 3);
+                    let o = geom::solid_angle(&fx[k], &fx[o1], &fx[o2], &centre);
+                    sv += o * fr[k].powi(3) / 3.0;
+                    ss += o * fr[k] * fr[k];
+                }
+            }
+            let sg = if vol < 0.0 { -1.0 } else { 1.0 };
+            half_void[i] = vol - sg * sv;
+            half_surface[i] = sg * ss;
+        }
+        recs.push(CellRec {
+            key: v.map(|i| ps.gid[i as usize]),
+            refc: rc,
+            tet_volume: tet,
+            void_volume: void,
+            centre: [centre[0], centre[1], centre[2]],
+            omega: om,
+            radius: r,
+            throat_radius,
+            fluid_area,
+            half_void,
+            half_surface,
+        });
+    }
+    let stats = LocalStats {
+        points: ps.gid.len(),
+        wall_points: ps.radius.iter().filter(|&&r| r == 0.0).count(),
+        hidden_grains: (0..ps.gid.len() as u32).filter(|&i| ps.radius[i as usize] > 0.0 && !tri.is_vertex(i)).count(),
+        local_cells: cells.len(),
+        owned_cells: recs.len(),
+        uncertified,
+        triangulation_s: tri_s,
+        geometry_s: t1.elapsed().as_secs_f64(),
+    };
+    Ok((recs, stats, tri))
+}
