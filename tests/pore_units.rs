@@ -1,0 +1,285 @@
+//! The pore-unit assembly against hand computations, conservation of volume, and rank-count
+//! independence.
+//!
+//! Expected physics: four mutually touching equal spheres of radius R span a regular tetrahedron of
+//! edge 2R, volume (2R)^3 / (6 sqrt 2), solid angle 3 acos(1/3) - pi at each vertex, so the void is
+//! V_tet - 4 Omega R^3 / 3; three touching equal spheres leave a throat of inscribed radius
+//! (2 / sqrt 3 - 1) R; the cells tile the box exactly, so the void volumes sum to the box volume
+//! minus the union of the spheres inside it (pairwise lenses, caps beyond the walls); and the
+//! assembly built on two ranks is the one built on one rank.
+
+mod common;
+
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::f64::consts::PI;
+use swell_hpc::case::{PoresSection, WallCells};
+use swell_hpc::par::slab::Slabs;
+use swell_hpc::par::Comm;
+use swell_hpc::pore::cells::GrainPoint;
+use swell_hpc::pore::{self, geom, rates};
+
+#[test]
+fn four_touching_spheres_hand_computation() {
+    let r = 1.0e-4;
+    let a = 2.0 * r;
+    let x = [
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(a, 0.0, 0.0),
+        Vector3::new(0.5 * a, 0.75f64.sqrt() * a, 0.0),
+        Vector3::new(0.5 * a, a / (2.0 * 3f64.sqrt()), (2.0f64 / 3.0).sqrt() * a),
+    ];
+    let v_tet = geom::tet_volume_signed(&x[0], &x[1], &x[2], &x[3]).abs();
+    let v_hand = a.powi(3) / (6.0 * 2f64.sqrt());
+    assert!((v_tet / v_hand - 1.0).abs() < 1e-13, "{v_tet} vs {v_hand}");
+    let om = geom::solid_angles(&x);
+    let om_hand = 3.0 * (1.0f64 / 3.0).acos() - PI;
+    let sum: f64 = om.iter().sum();
+    assert!((sum / (4.0 * om_hand) - 1.0).abs() < 1e-13, "solid angles {sum}");
+    let void = rates::cell_void(&x, &[r; 4]);
+    let void_hand = v_hand - 4.0 * om_hand * r.powi(3) / 3.0;
+    println!("regular cell: V_tet {v_tet:.6e}, sum Omega {sum:.12}, void {void:.6e} (hand {void_hand:.6e}), porosity {:.5}", void / v_tet);
+    assert!((void / void_hand - 1.0).abs() < 1e-12);
+    // The void fraction of this cell: 1 - 4 Omega R^3 / (3 V_tet) = 0.2202 (tightest packing cell).
+    assert!((void / v_tet - 0.22036).abs() < 1e-4);
+    let rt = geom::inscribed_throat_radius(&[x[0], x[1], x[2]], &[r; 3]);
+    assert!((rt / ((2.0 / 3f64.sqrt() - 1.0) * r) - 1.0).abs() < 1e-12, "throat {rt}");
+}
+
+/// A random packing with overlaps in a box: no point in three spheres (each sphere overlaps at most
+/// one other), and spheres that cross a wall cross one wall only and overlap no other sphere.
+struct Packing {
+    grains: Vec<GrainPoint>,
+    walls: [f64; 6],
+    union_in_box: f64,
+}
+
+fn packing(n: usize, seed: u64) -> Packing {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let l = 14.0e-4;
+    let walls = [0.0, l, 0.0, l, 0.0, 1.2 * l];
+    let mut g: Vec<GrainPoint> = Vec::new();
+    let mut partner: Vec<Option<usize>> = Vec::new();
+    let mut crosses: Vec<bool> = Vec::new();
+    let mut tries = 0;
+    while g.len() < n && tries < 200_000 {
+        tries += 1;
+        let r = rng.gen_range(0.8e-4..1.2e-4);
+        // Centres up to 0.05 R beyond the wall-contact position, so some grains cross a wall.
+        let p = [0, 1, 2].map(|a| rng.gen_range(walls[2 * a] + 0.95 * r..walls[2 * a + 1] - 0.95 * r));
+        let crossing: Vec<usize> = (0..6).filter(|&w| {
+            let d = if w % 2 == 0 { p[w / 2] - walls[w] } else { walls[w] - p[w / 2] };
+            d < r
+        }).collect();
+        if crossing.len() > 1 {
+            continue;
+        }
+        let mut over = Vec::new();
+        let mut ok = true;
+        for (j, q) in g.iter().enumerate() {
+            let d = ((p[0] - q.pos[0]).powi(2) + (p[1] - q.pos[1]).powi(2) + (p[2] - q.pos[2]).powi(2)).sqrt();
+            if d < r + q.radius {
+                // Overlap at most 5 % of the smaller radius.
+                if d < r + q.radius - 0.05 * r.min(q.radius) {
+                    ok = false;
+                    break;
+                }
+                over.push(j);
+            }
+        }
+        if !ok || over.len() > 1 || (!crossing.is_empty() && !over.is_empty()) {
+            continue;
+        }
+        if let Some(&j) = over.first() {
+            if partner[j].is_some() || crosses[j] {
+                continue;
+            }
+            partner[j] = Some(g.len());
+        }
+        partner.push(over.first().copied());
+        crosses.push(!crossing.is_empty());
+        g.push(GrainPoint { id: g.len() as u64, pos: p, radius: r });
+    }
+    let mut union = 0.0;
+    for (i, a) in g.iter().enumerate() {
+        union += 4.0 / 3.0 * PI * a.radius.powi(3);
+        if let Some(j) = partner[i] {
+            if j > i {
+                let b = &g[j];
+                let d = ((a.pos[0] - b.pos[0]).powi(2) + (a.pos[1] - b.pos[1]).powi(2) + (a.pos[2] - b.pos[2]).powi(2)).sqrt();
+                union -= geom::lens_volume(a.radius, b.radius, d);
+            }
+        }
+        for w in 0..6 {
+            let d = if w % 2 == 0 { a.pos[w / 2] - walls[w] } else { walls[w] - a.pos[w / 2] };
+            union -= geom::sphere_plane_overlap(a.radius, d);
+        }
+    }
+    let lenses = partner.iter().filter(|p| p.is_some()).count() / 2;
+    let cross = crosses.iter().filter(|&&c| c).count();
+    println!("packing: {} grains, {lenses} overlapping pairs, {cross} grains crossing a wall", g.len());
+    assert!(lenses > 10 && cross > 10, "the packing must exercise lenses and caps");
+    Packing { grains: g, walls, union_in_box: union }
+}
+
+fn settings() -> PoresSection {
+    PoresSection::default()
+}
+
+#[test]
+fn void_volumes_sum_to_box_minus_union_of_spheres() {
+    let p = packing(300, 7);
+    let comm = Comm::local();
+    let a = pore::build(&p.grains, &p.walls, &Slabs::single(2), &settings(), &comm).unwrap();
+    let net = a.network.as_ref().unwrap();
+    let st = &net.stats;
+    let box_v = (p.walls[1] - p.walls[0]) * (p.walls[3] - p.walls[2]) * (p.walls[5] - p.walls[4]);
+    let expect = box_v - p.union_in_box;
+    println!(
+        "cells {}, units {}, throats {}, tet sum / box - 1 = {:.2e}, void {:.9e} vs box - union {:.9e}, rel {:.2e}",
+        st.cells,
+        st.units,
+        st.throats,
+        st.tet_volume / box_v - 1.0,
+        st.void_volume,
+        expect,
+        st.void_volume / expect - 1.0
+    );
+    assert!((st.tet_volume / box_v - 1.0).abs() < 1e-12, "the cells tile the box");
+    assert!((st.void_volume / expect - 1.0).abs() < 1e-10, "void {} vs {}", st.void_volume, expect);
+    // Volume partition: the units hold all of the void.
+    assert!((st.network_void_volume / st.void_volume - 1.0).abs() < 1e-12);
+    let unit_sum: f64 = net.units.iter().map(|u| u.volume).sum();
+    assert!((unit_sum / st.void_volume - 1.0).abs() < 1e-12);
+    // Every unit has at least 4 throats by definition and at most the cap in cells (+ one round).
+    assert!(net.units.iter().all(|u| u.n >= 4 && u.cells >= 1));
+    assert!(net.throats.iter().all(|t| t.units[0] < t.units[1] && t.radius >= 0.0));
+    // Excluding the wall cells (the reference code's choice) loses the void next to the walls.
+    let ex = PoresSection { walls: WallCells::Excluded, ..settings() };
+    let b = pore::build(&p.grains, &p.walls, &Slabs::single(2), &ex, &comm).unwrap();
+    let lost = 1.0 - b.network.as_ref().unwrap().stats.network_void_volume / st.void_volume;
+    println!("excluding wall cells drops {:.1} % of the void", 100.0 * lost);
+    assert!(lost > 0.1 && lost < 0.9);
+}
+
+#[test]
+fn merging_does_not_depend_on_cell_order_and_hardly_on_grain_numbering() {
+    use rand::seq::SliceRandom;
+    let p = packing(250, 11);
+    let comm = Comm::local();
+    let a = pore::build(&p.grains, &p.walls, &Slabs::single(2), &settings(), &comm).unwrap();
+    let na = a.network.as_ref().unwrap();
+    // The same cells handed over in any order give exactly the same units and throats.
+    let mut recs = a.owned_cells.clone();
+    recs.shuffle(&mut ChaCha8Rng::seed_from_u64(3));
+    let nb = pore::Network::build(recs, &p.walls, a.ids, &settings());
+    assert_eq!(na.units, nb.units);
+    assert_eq!(na.throats, nb.throats);
+    // Renumbering the grains changes only the order of floating-point operations (canonical vertex
+    // order follows the ids), so a merge decision can flip only at a tie to round-off.
+    let n = p.grains.len() as u64;
+    let rev: Vec<GrainPoint> = p.grains.iter().rev().map(|g| GrainPoint { id: n - 1 - g.id, ..*g }).collect();
+    let b = pore::build(&rev, &p.walls, &Slabs::single(2), &settings(), &comm).unwrap();
+    let nc = b.network.unwrap();
+    let key = |u: &pore::PoreUnit| (u.cells, u.n, (u.volume * 1e22).round() as u64);
+    let mut va: Vec<_> = na.units.iter().map(key).collect();
+    let mut vc: Vec<_> = nc.units.iter().map(key).collect();
+    va.sort_unstable();
+    vc.sort_unstable();
+    let same = va.iter().filter(|x| vc.binary_search(x).is_ok()).count();
+    println!("after renumbering the grains: {} of {} units identical, {} vs {} units", same, va.len(), va.len(), vc.len());
+    assert!(same as f64 >= 0.98 * va.len() as f64);
+    assert!((nc.stats.void_volume / na.stats.void_volume - 1.0).abs() < 1e-12);
+}
+
+fn write_packing(path: &std::path::Path, p: &Packing) {
+    let mut s = String::from("# swell-hpc packing: x y z r [m], one grain per line, in grain-id order\n");
+    let w = p.walls;
+    s += &format!("# box {:?} {:?} {:?} {:?} {:?} {:?}\n", w[0], w[2], w[4], w[1], w[3], w[5]);
+    for g in &p.grains {
+        s += &format!("{:?} {:?} {:?} {:?}\n", g.pos[0], g.pos[1], g.pos[2], g.radius);
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+fn read_pores(h5: &std::path::Path) -> Vec<(String, Vec<f64>)> {
+    let f = hdf5::File::open(h5).unwrap();
+    let g = f.group("pores").unwrap();
+    let mut names = g.member_names().unwrap();
+    names.sort();
+    names.into_iter().map(|n| {
+        let ds = g.dataset(&n).unwrap();
+        let v: Vec<f64> = if n == "cell_connectivity" { ds.read_raw::<u64>().unwrap().into_iter().map(|x| x as f64).collect() } else { ds.read_raw::<f64>().unwrap() };
+        (n, v)
+    }).collect()
+}
+
+#[test]
+fn two_ranks_build_the_same_assembly_as_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = packing(400, 5);
+    let pk = dir.path().join("packing.txt");
+    write_packing(&pk, &p);
+    let case = dir.path().join("pores.toml");
+    std::fs::write(
+        &case,
+        format!(
+            r#"[run]
+name = "pores"
+max_steps = 0
+[grains]
+diameter = 2e-4
+density = 1000.0
+young_modulus = 10e3
+poisson_ratio = 0.3
+friction_deg = 5.5
+[box.walls]
+x_min = {{ mode = "fixed" }}
+x_max = {{ mode = "fixed" }}
+y_min = {{ mode = "fixed" }}
+y_max = {{ mode = "fixed" }}
+z_min = {{ mode = "fixed" }}
+z_max = {{ mode = "fixed" }}
+[protocol]
+initial = {{ kind = "file", path = "{}" }}
+[protocol.stage]
+kind = "dynamics"
+[output]
+final_packing = false
+[pores]
+write_mesh = true
+halo_diameters = 3
+"#,
+            pk.display()
+        ),
+    )
+    .unwrap();
+    let o1 = dir.path().join("one");
+    let o2 = dir.path().join("two");
+    let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", o1.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let Some((ok, _, err)) = common::mpirun(2, &[case.to_str().unwrap(), "--out", o2.to_str().unwrap()]) else {
+        eprintln!("mpirun not found: skipped");
+        return;
+    };
+    assert!(ok, "{err}");
+    let s1: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(o1.join("summary.json")).unwrap()).unwrap();
+    let s2: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(o2.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s2["ranks"], 2);
+    for k in ["cells", "pore_units", "throats", "merged_units", "capped_throats", "void_volume_m3", "network_void_volume_m3", "throat_radius_m_quantiles", "unit_n_quantiles"] {
+        assert_eq!(s1[k], s2[k], "{k}");
+    }
+    println!("1 and 2 ranks: {} cells, {} units, {} throats", s1["cells"], s1["pore_units"], s1["throats"]);
+    let (a, b) = (read_pores(&o1.join("pores.h5")), read_pores(&o2.join("pores.h5")));
+    assert_eq!(a.len(), b.len());
+    for ((na, va), (nb, vb)) in a.iter().zip(&b) {
+        assert_eq!(na, nb);
+        assert_eq!(va.len(), vb.len(), "{na}");
+        // Same bits: every value is computed from the same inputs in the same order on both runs.
+        let diff = va.iter().zip(vb).filter(|(x, y)| x.to_bits() != y.to_bits()).count();
+        assert_eq!(diff, 0, "{na}: {diff} values differ");
+    }
+    let xmf = std::fs::read_to_string(o2.join("pores.xmf")).unwrap();
+    assert!(xmf.contains("pore_units") && xmf.contains("Tetrahedron"));
+}
