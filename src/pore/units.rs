@@ -320,7 +320,7 @@ fn merge(cells: &[CellRec], partner: &[[u32; 4]], in_net: &[bool], s: &PoresSect
     let mut n: Vec<u32> = vec![4; nc];
     let scale = |v: f64, n: u32| shape(n).chi * v.max(0.0).cbrt();
     let mut body: Vec<f64> = (0..nc).map(|c| scale(vol[c], 4)).collect();
-    let mut pick: Vec<(f64, u32)> = vec![(0.0, NONE); nc];
+    let mut pick: Vec<(f64, u32, u32)> = vec![(0.0, NONE, NONE); nc];
     let mut rounds = 0;
     let cap = s.max_cells_per_unit as usize;
     for c_level in criterion_schedule(s.final_ratio) {
@@ -328,7 +328,7 @@ fn merge(cells: &[CellRec], partner: &[[u32; 4]], in_net: &[bool], s: &PoresSect
             rounds += 1;
             let mut any = false;
             for c in 0..nc {
-                pick[c] = (0.0, NONE);
+                pick[c] = (0.0, NONE, NONE);
                 if unit[c] != c as u32 || members[c].len() != 1 {
                     continue;
                 }
@@ -347,7 +347,7 @@ fn merge(cells: &[CellRec], partner: &[[u32; 4]], in_net: &[bool], s: &PoresSect
                     }
                     let ratio = cells[c].throat_radius[i] / denom;
                     if ratio > c_level && (ratio > pick[c].0 || (ratio == pick[c].0 && p < pick[c].1)) {
-                        pick[c] = (ratio, p);
+                        pick[c] = (ratio, p, t as u32);
                         any = true;
                     }
                 }
@@ -355,15 +355,14 @@ fn merge(cells: &[CellRec], partner: &[[u32; 4]], in_net: &[bool], s: &PoresSect
             if !any {
                 break;
             }
-            // Apply every pick against the state at the start of the round.
-            let unit0 = unit.clone();
+            // Apply every pick against the state at the start of the round (the target unit was
+            // recorded with the pick, and `members` changes only after this loop).
             let mut moved: Vec<u32> = Vec::new();
             for c in 0..nc {
-                let p = pick[c].1;
+                let (_, p, t) = pick[c];
                 if p == NONE {
                     continue;
                 }
-                let t = unit0[p as usize];
                 if members[t as usize].len() > 1 {
                     unit[c] = t;
                     moved.push(c as u32);
