@@ -16,6 +16,7 @@
 
 pub mod case;
 pub mod dem;
+pub mod flow;
 pub mod io;
 pub mod linalg;
 pub mod par;

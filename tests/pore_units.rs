@@ -11,7 +11,7 @@
 mod common;
 
 use nalgebra::Vector3;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
 use swell_hpc::case::{PoresSection, WallCells};
@@ -19,6 +19,7 @@ use swell_hpc::par::slab::Slabs;
 use swell_hpc::par::Comm;
 use swell_hpc::pore::cells::GrainPoint;
 use swell_hpc::pore::{self, geom, rates};
+use common::{packing, write_packing};
 
 #[test]
 fn four_touching_spheres_hand_computation() {
@@ -45,82 +46,6 @@ fn four_touching_spheres_hand_computation() {
     assert!((void / v_tet - 0.22036).abs() < 1e-4);
     let rt = geom::inscribed_throat_radius(&[x[0], x[1], x[2]], &[r; 3]);
     assert!((rt / ((2.0 / 3f64.sqrt() - 1.0) * r) - 1.0).abs() < 1e-12, "throat {rt}");
-}
-
-/// A random packing with overlaps in a box: no point in three spheres (each sphere overlaps at most
-/// one other), and spheres that cross a wall cross one wall only and overlap no other sphere.
-struct Packing {
-    grains: Vec<GrainPoint>,
-    walls: [f64; 6],
-    union_in_box: f64,
-}
-
-fn packing(n: usize, seed: u64) -> Packing {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let l = 14.0e-4;
-    let walls = [0.0, l, 0.0, l, 0.0, 1.2 * l];
-    let mut g: Vec<GrainPoint> = Vec::new();
-    let mut partner: Vec<Option<usize>> = Vec::new();
-    let mut crosses: Vec<bool> = Vec::new();
-    let mut tries = 0;
-    while g.len() < n && tries < 200_000 {
-        tries += 1;
-        let r = rng.gen_range(0.8e-4..1.2e-4);
-        // Centres up to 0.05 R beyond the wall-contact position, so some grains cross a wall.
-        let p = [0, 1, 2].map(|a| rng.gen_range(walls[2 * a] + 0.95 * r..walls[2 * a + 1] - 0.95 * r));
-        let crossing: Vec<usize> = (0..6).filter(|&w| {
-            let d = if w % 2 == 0 { p[w / 2] - walls[w] } else { walls[w] - p[w / 2] };
-            d < r
-        }).collect();
-        if crossing.len() > 1 {
-            continue;
-        }
-        let mut over = Vec::new();
-        let mut ok = true;
-        for (j, q) in g.iter().enumerate() {
-            let d = ((p[0] - q.pos[0]).powi(2) + (p[1] - q.pos[1]).powi(2) + (p[2] - q.pos[2]).powi(2)).sqrt();
-            if d < r + q.radius {
-                // Overlap at most 5 % of the smaller radius.
-                if d < r + q.radius - 0.05 * r.min(q.radius) {
-                    ok = false;
-                    break;
-                }
-                over.push(j);
-            }
-        }
-        if !ok || over.len() > 1 || (!crossing.is_empty() && !over.is_empty()) {
-            continue;
-        }
-        if let Some(&j) = over.first() {
-            if partner[j].is_some() || crosses[j] {
-                continue;
-            }
-            partner[j] = Some(g.len());
-        }
-        partner.push(over.first().copied());
-        crosses.push(!crossing.is_empty());
-        g.push(GrainPoint { id: g.len() as u64, pos: p, radius: r });
-    }
-    let mut union = 0.0;
-    for (i, a) in g.iter().enumerate() {
-        union += 4.0 / 3.0 * PI * a.radius.powi(3);
-        if let Some(j) = partner[i] {
-            if j > i {
-                let b = &g[j];
-                let d = ((a.pos[0] - b.pos[0]).powi(2) + (a.pos[1] - b.pos[1]).powi(2) + (a.pos[2] - b.pos[2]).powi(2)).sqrt();
-                union -= geom::lens_volume(a.radius, b.radius, d);
-            }
-        }
-        for w in 0..6 {
-            let d = if w % 2 == 0 { a.pos[w / 2] - walls[w] } else { walls[w] - a.pos[w / 2] };
-            union -= geom::sphere_plane_overlap(a.radius, d);
-        }
-    }
-    let lenses = partner.iter().filter(|p| p.is_some()).count() / 2;
-    let cross = crosses.iter().filter(|&&c| c).count();
-    println!("packing: {} grains, {lenses} overlapping pairs, {cross} grains crossing a wall", g.len());
-    assert!(lenses > 10 && cross > 10, "the packing must exercise lenses and caps");
-    Packing { grains: g, walls, union_in_box: union }
 }
 
 fn settings() -> PoresSection {
@@ -191,16 +116,6 @@ fn merging_does_not_depend_on_cell_order_and_hardly_on_grain_numbering() {
     println!("after renumbering the grains: {} of {} units identical, {} vs {} units", same, va.len(), va.len(), vc.len());
     assert!(same as f64 >= 0.98 * va.len() as f64);
     assert!((nc.stats.void_volume / na.stats.void_volume - 1.0).abs() < 1e-12);
-}
-
-fn write_packing(path: &std::path::Path, p: &Packing) {
-    let mut s = String::from("# swell-hpc packing: x y z r [m], one grain per line, in grain-id order\n");
-    let w = p.walls;
-    s += &format!("# box {:?} {:?} {:?} {:?} {:?} {:?}\n", w[0], w[2], w[4], w[1], w[3], w[5]);
-    for g in &p.grains {
-        s += &format!("{:?} {:?} {:?} {:?}\n", g.pos[0], g.pos[1], g.pos[2], g.radius);
-    }
-    std::fs::write(path, s).unwrap();
 }
 
 fn read_pores(h5: &std::path::Path) -> Vec<(String, Vec<f64>)> {

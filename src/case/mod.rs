@@ -36,6 +36,95 @@ pub struct Case {
     pub checkpoint: CheckpointSection,
     /// The pore-unit assembly, built on the final packing; absent = no pore network.
     pub pores: Option<PoresSection>,
+    /// Saturated flow through the pore units (needs `[pores]`); absent = no flow solve.
+    pub flow: Option<FlowSection>,
+}
+
+/// Flow condition of one wall.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum WallFlow {
+    /// Impermeable (default).
+    NoFlow,
+    /// Water pressure imposed on the pore units touching the wall [Pa].
+    Pressure { value: f64 },
+}
+
+impl Default for WallFlow {
+    fn default() -> Self {
+        WallFlow::NoFlow
+    }
+}
+
+/// Flow conditions of the six walls.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlowWalls {
+    pub x_min: WallFlow,
+    pub x_max: WallFlow,
+    pub y_min: WallFlow,
+    pub y_max: WallFlow,
+    pub z_min: WallFlow,
+    pub z_max: WallFlow,
+}
+
+impl FlowWalls {
+    pub fn as_array(&self) -> [WallFlow; 6] {
+        [self.x_min, self.x_max, self.y_min, self.y_max, self.z_min, self.z_max]
+    }
+}
+
+/// What to do with pore units that no conducting path links to an imposed pressure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FloatingClusters {
+    /// Stop with an error naming how many units they hold (default).
+    Error,
+    /// Leave them out of the system (they carry no flow).
+    Exclude,
+}
+
+/// Bounds of the optional conductance clamp, as multiples of K_g (spec 4.1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConductanceClamp {
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Default for ConductanceClamp {
+    fn default() -> Self {
+        // The reference implementation's bounds.
+        Self { min: 1e-4, max: 1e2 }
+    }
+}
+
+/// The saturated pressure solve on the pore units (Eq. 3), with hypre.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlowSection {
+    /// Water viscosity mu [Pa s]; default 1e-3 (water at 20 C; the reference code's default is 1).
+    pub viscosity: f64,
+    /// Per-wall conditions; walls not given are impermeable.
+    pub walls: FlowWalls,
+    /// Clamp the throat conductances (off by default; `clamp = {}` gives the reference bounds).
+    pub clamp: Option<ConductanceClamp>,
+    /// Units without a path to an imposed pressure.
+    pub floating: FloatingClusters,
+    /// Linear solver (hypre BoomerAMG-PCG by default; `method = { type = "direct" }` on one rank).
+    pub solver: crate::linalg::SolverSettings,
+}
+
+impl Default for FlowSection {
+    fn default() -> Self {
+        Self {
+            viscosity: 1e-3,
+            walls: FlowWalls::default(),
+            clamp: None,
+            floating: FloatingClusters::Error,
+            solver: crate::linalg::SolverSettings::default(),
+        }
+    }
 }
 
 /// How the wall regions enter the pore network.

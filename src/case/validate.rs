@@ -187,6 +187,23 @@ impl Case {
             }
         }
 
+        if let Some(f) = &self.flow {
+            if self.pores.is_none() {
+                return Err(bad("flow", "present", "needs a [pores] section (the flow runs on the pore units)"));
+            }
+            positive("flow.viscosity", f.viscosity)?;
+            for (name, w) in ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"].iter().zip(f.walls.as_array()) {
+                if let crate::case::WallFlow::Pressure { value } = w {
+                    within(&format!("flow.walls.{name}.value"), value, true, "must be a finite pressure [Pa]")?;
+                }
+            }
+            if let Some(c) = &f.clamp {
+                within("flow.clamp.min", c.min, c.min >= 0.0, "must be >= 0")?;
+                within("flow.clamp.max", c.max, c.max > c.min, "must be > flow.clamp.min")?;
+            }
+            f.solver.validate().map_err(|e| bad("flow.solver", e, "see docs/case-reference.md"))?;
+        }
+
         let o = &self.output;
         positive("output.progress_interval_s", o.progress_interval_s)?;
         if o.timeseries_every == 0 {

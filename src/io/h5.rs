@@ -279,7 +279,35 @@ impl RunFile {
             }
         }
         self.file.flush().map_err(&h)?;
-        self.pores = Some(xdmf::PoresInfo { units: nu, cells: if mesh { nc } else { 0 } });
+        self.pores = Some(xdmf::PoresInfo { units: nu, cells: if mesh { nc } else { 0 }, pressure: false });
+        if comm.is_root() {
+            xdmf::write_grains(&xdmf::sidecar_path(&self.path), &self.path, &self.snapshots, self.pores.as_ref())?;
+        }
+        Ok(())
+    }
+}
+
+impl RunFile {
+    /// Writes the pressure of every owned pore unit to `/flow/pressure` (and `/flow/excluded`, 1 for
+    /// units left out of the system). Collective.
+    pub fn write_flow(&mut self, a: &crate::pore::Assembly, pressure: &[f64], excluded: &[bool], comm: &Comm) -> Result<(), IoError> {
+        let h = self.err();
+        let grp = self.file.create_group("flow").map_err(&h)?;
+        let n = a.total_units as usize;
+        let own = &a.units[..a.owned_units];
+        let u0 = own.first().map_or(0, |u| u.gid as usize);
+        let rows = u0..u0 + own.len();
+        let ds = grp.new_dataset::<f64>().shape(n).create("pressure").map_err(&h)?;
+        let de = grp.new_dataset::<f64>().shape(n).create("excluded").map_err(&h)?;
+        if !rows.is_empty() {
+            ds.write_slice(pressure, rows.clone()).map_err(&h)?;
+            let e: Vec<f64> = excluded.iter().map(|&x| x as u8 as f64).collect();
+            de.write_slice(&e, rows).map_err(&h)?;
+        }
+        self.file.flush().map_err(&h)?;
+        if let Some(p) = self.pores.as_mut() {
+            p.pressure = true;
+        }
         if comm.is_root() {
             xdmf::write_grains(&xdmf::sidecar_path(&self.path), &self.path, &self.snapshots, self.pores.as_ref())?;
         }

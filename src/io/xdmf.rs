@@ -20,6 +20,8 @@ pub struct PoresInfo {
     pub units: usize,
     /// Cells of the written mesh (0 = no mesh).
     pub cells: usize,
+    /// Whether `/flow/pressure` exists.
+    pub pressure: bool,
 }
 
 /// Writes the sidecar for the grain snapshots of `h5` (and its pore units and mesh, if any),
@@ -74,6 +76,14 @@ pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo], pores: Optio
         );
         for (name, ds) in [("volume", "unit_volume"), ("n", "unit_n"), ("body_radius", "unit_body_radius"), ("threshold_pressure", "unit_threshold_pressure"), ("cells", "unit_cells")] {
             attr(&mut s, name, ds);
+        }
+        if p.pressure {
+            let _ = write!(
+                s,
+                "   <Attribute Name=\"pressure\" AttributeType=\"Scalar\" Center=\"Node\">\n\
+                 \x20   <DataItem Dimensions=\"{n}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/flow/pressure</DataItem>\n\
+                 \x20  </Attribute>\n"
+            );
         }
         s.push_str("  </Grid>\n");
         if p.cells > 0 {

@@ -309,6 +309,11 @@ impl Network {
 
 /// The order-independent merge (module doc). Returns the unit of each cell (its lowest member's
 /// index before renumbering; NONE outside the network) and the number of rounds run.
+///
+/// Each unmerged cell keeps its best candidate (ratio, neighbour cell, neighbour's unit) over all
+/// its facets; it is recomputed only when the cell's neighbourhood changed (a neighbour joined or
+/// left a unit, or a neighbouring unit's V, n or size changed), so a round costs one pass over the
+/// cells plus work proportional to the merges it made.
 fn merge(cells: &[CellRec], partner: &[[u32; 4]], in_net: &[bool], s: &PoresSection) -> (Vec<u32>, usize) {
     let nc = cells.len();
     let mut unit: Vec<u32> = (0..nc as u32).map(|c| if in_net[c as usize] { c } else { NONE }).collect();
@@ -316,41 +321,51 @@ fn merge(cells: &[CellRec], partner: &[[u32; 4]], in_net: &[bool], s: &PoresSect
         return (unit, 0);
     }
     let mut members: Vec<Vec<u32>> = (0..nc as u32).map(|c| vec![c]).collect();
-    let mut vol: Vec<f64> = cells.iter().map(|r| r.void_volume).collect();
-    let mut n: Vec<u32> = vec![4; nc];
     let scale = |v: f64, n: u32| shape(n).chi * v.max(0.0).cbrt();
-    let mut body: Vec<f64> = (0..nc).map(|c| scale(vol[c], 4)).collect();
+    let mut body: Vec<f64> = (0..nc).map(|c| scale(cells[c].void_volume, 4)).collect();
+    let cap = s.max_cells_per_unit as usize;
+    let single = |unit: &[u32], members: &[Vec<u32>], c: usize| unit[c] == c as u32 && members[c].len() == 1;
+    // Best candidate of singleton c in the current state: (ratio, neighbour cell, its unit).
+    let eval = |unit: &[u32], members: &[Vec<u32>], body: &[f64], c: usize| -> (f64, u32, u32) {
+        let mut best = (0.0, NONE, NONE);
+        if !single(unit, members, c) {
+            return best;
+        }
+        for i in 0..4 {
+            let p = partner[c][i];
+            if p == NONE || unit[p as usize] == NONE || unit[p as usize] == c as u32 {
+                continue;
+            }
+            let t = unit[p as usize] as usize;
+            if members[t].len() >= cap {
+                continue;
+            }
+            let denom = body[c].min(body[t]);
+            if denom <= 0.0 {
+                continue;
+            }
+            let ratio = cells[c].throat_radius[i] / denom;
+            if ratio > best.0 || (ratio == best.0 && p < best.1) {
+                best = (ratio, p, t as u32);
+            }
+        }
+        best
+    };
+    let mut best: Vec<(f64, u32, u32)> = (0..nc).map(|c| eval(&unit, &members, &body, c)).collect();
     let mut pick: Vec<(f64, u32, u32)> = vec![(0.0, NONE, NONE); nc];
     let mut rounds = 0;
-    let cap = s.max_cells_per_unit as usize;
+    let mut dirty: Vec<u32> = Vec::new();
     for c_level in criterion_schedule(s.final_ratio) {
         for _ in 0..MAX_ROUNDS {
             rounds += 1;
             let mut any = false;
             for c in 0..nc {
-                pick[c] = (0.0, NONE, NONE);
-                if unit[c] != c as u32 || members[c].len() != 1 {
-                    continue;
-                }
-                for i in 0..4 {
-                    let p = partner[c][i];
-                    if p == NONE || unit[p as usize] == NONE || unit[p as usize] == c as u32 {
-                        continue;
-                    }
-                    let t = unit[p as usize] as usize;
-                    if members[t].len() >= cap {
-                        continue;
-                    }
-                    let denom = body[c].min(body[t]);
-                    if denom <= 0.0 {
-                        continue;
-                    }
-                    let ratio = cells[c].throat_radius[i] / denom;
-                    if ratio > c_level && (ratio > pick[c].0 || (ratio == pick[c].0 && p < pick[c].1)) {
-                        pick[c] = (ratio, p, t as u32);
-                        any = true;
-                    }
-                }
+                pick[c] = if best[c].1 != NONE && best[c].0 > c_level {
+                    any = true;
+                    best[c]
+                } else {
+                    (0.0, NONE, NONE)
+                };
             }
             if !any {
                 break;
@@ -392,21 +407,31 @@ fn merge(cells: &[CellRec], partner: &[[u32; 4]], in_net: &[bool], s: &PoresSect
             }
             touched.sort_unstable();
             touched.dedup();
+            dirty.clear();
             for &u in &touched {
                 let u = u as usize;
                 let mut v = 0.0;
                 let mut ext = 0u32;
                 for &m in &members[u] {
                     v += cells[m as usize].void_volume;
+                    dirty.push(m);
                     for &p in &partner[m as usize] {
-                        if p != NONE && unit[p as usize] != NONE && unit[p as usize] != u as u32 {
-                            ext += 1;
+                        if p != NONE && unit[p as usize] != NONE {
+                            dirty.push(p);
+                            if unit[p as usize] != u as u32 {
+                                ext += 1;
+                            }
                         }
                     }
                 }
-                vol[u] = v;
-                n[u] = if members[u].len() > 1 { ext.max(4) } else { 4 };
-                body[u] = scale(v, n[u]);
+                let n = if members[u].len() > 1 { ext.max(4) } else { 4 };
+                body[u] = scale(v, n);
+            }
+            dirty.extend(moved.iter().copied());
+            dirty.sort_unstable();
+            dirty.dedup();
+            for &c in &dirty {
+                best[c as usize] = eval(&unit, &members, &body, c as usize);
             }
         }
     }

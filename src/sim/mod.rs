@@ -32,10 +32,40 @@ pub enum SimError {
     Io(#[from] IoError),
     #[error(transparent)]
     Pore(#[from] crate::pore::PoreError),
+    #[error(transparent)]
+    Flow(#[from] crate::flow::FlowError),
     #[error("conservation check failed at step {step}: {what}")]
     Conservation { step: u64, what: String },
     #[error("injected fault on rank {rank} at step {step} (SWELL_HPC_FAULT)")]
     InjectedFault { rank: usize, step: u64 },
+}
+
+/// The saturated solve's figures for `summary.json`, with the Kozeny-Carman estimate
+/// K_KC = d^2 phi^3 / (180 (1 - phi)^2) for the mean grain diameter d and the network porosity phi.
+fn flow_summary(s: &mut Summary, f: &crate::flow::SaturatedFlow, method: &str, d_mean: f64, phi: f64) {
+    s.set("flow_units", f.units);
+    s.set("flow_excluded_units", f.excluded_units);
+    s.set("clamped_conductances", f.clamped);
+    s.set("wall_flux_m3_s", f.wall_flux);
+    s.set("max_unit_imbalance_rel", f.max_imbalance);
+    s.set("flow_assembly_time_s", f.assembly_s);
+    s.set(
+        "solver",
+        serde_json::json!({
+            "method": method,
+            "iterations": f.report.iterations,
+            "relative_residual": f.report.relative_residual,
+            "setup_time_s": f.report.setup_time_s,
+            "solve_time_s": f.report.solve_time_s,
+        }),
+    );
+    if let Some(p) = &f.permeability {
+        s.set("permeability_m2", p.k_m2);
+        s.set("flow_rate_m3_s", p.flow_rate_m3_s);
+        s.set("inflow_m3_s", p.inflow_m3_s);
+        s.set("permeability_detail", p);
+        s.set("kozeny_carman_m2", d_mean * d_mean * phi.powi(3) / (180.0 * (1.0 - phi).powi(2)));
+    }
 }
 
 /// The assembly's figures for `summary.json` (rank 0 has the whole network).
@@ -519,13 +549,29 @@ impl Simulation {
                 let a = self.build_pores(ps, comm)?;
                 let build_s = t.elapsed().as_secs_f64();
                 file.write_pores(&a, ps.write_mesh, comm)?;
-                Some((a, build_s))
+                let flow = match &self.case.flow {
+                    Some(fs) => {
+                        let g = &self.grains;
+                        let surface = comm.sum((0..g.owned).map(|i| 4.0 * std::f64::consts::PI * g.radius[i] * g.radius[i]).sum());
+                        let sol = crate::flow::solve_saturated(&a, &self.walls.position, surface, fs, comm)?;
+                        file.write_flow(&a, &sol.pressure, &sol.excluded, comm)?;
+                        Some(sol)
+                    }
+                    None => None,
+                };
+                Some((a, build_s, flow))
             }
             _ => None,
         };
         let mut summary = self.summary(comm, &row, wall, start_step, converged, &stage_steps, &files);
-        if let Some((a, build_s)) = &pores {
+        if let Some((a, build_s, flow)) = &pores {
             pore_summary(&mut summary, a, *build_s);
+            if let Some(f) = flow {
+                let n = comm.sum(self.grains.owned as f64);
+                let d_mean = 2.0 * comm.sum(self.grains.radius[..self.grains.owned].iter().sum()) / n.max(1.0);
+                let phi = a.network.as_ref().map_or(f64::NAN, |net| net.stats.network_void_volume / net.stats.box_volume);
+                flow_summary(&mut summary, f, self.case.flow.as_ref().map_or("pcg", |s| s.solver.method.name()), d_mean, phi);
+            }
         }
         summary.set("migrations_during_run", comm.sum((self.pipeline.counters.migrations_in - migrations_at_start) as f64) as u64);
         if let Some(m) = &monitor {
