@@ -2,6 +2,7 @@
 //!
 //!   cargo run --release --example bench_pores -- out/dry-packing/packing.txt [REPEAT]
 //!   cargo run --release --example bench_pores -- --grid 300000 [REPEAT]
+//!   cargo run --release --example bench_pores -- --grid 300000 --write PATH   (only writes the packing)
 //!
 //! Prints, per stage, the median wall time over REPEAT runs (default 5) and points per second. The
 //! grid packing is a jittered cubic arrangement of equal grains (radius 0.45 of the spacing) in a
@@ -54,6 +55,17 @@ fn main() {
         }
         (g, walls)
     };
+    if let Some(i) = args.iter().position(|a| a == "--write") {
+        let path = &args[i + 1];
+        let mut out = String::from("# swell-hpc packing: x y z r [m], one grain per line, in grain-id order\n");
+        out += &format!("# box {:?} {:?} {:?} {:?} {:?} {:?}\n", walls[0], walls[2], walls[4], walls[1], walls[3], walls[5]);
+        for g in &grains {
+            out += &format!("{:?} {:?} {:?} {:?}\n", g.pos[0], g.pos[1], g.pos[2], g.radius);
+        }
+        std::fs::write(path, out).expect("write packing");
+        println!("wrote {} grains to {path}", grains.len());
+        return;
+    }
     let repeat: usize = args.iter().rev().find_map(|s| s.parse().ok()).filter(|&r: &usize| r < 1000).unwrap_or(5);
     let n = grains.len();
     let pts: Vec<[f64; 3]> = grains.iter().map(|g| g.pos).collect();

@@ -15,38 +15,13 @@ Writes
 Standard library only.
 """
 import argparse
+import os
 import sys
 
 
-def read_packing(path):
-    """Return (grains, box): grains as (x, y, z, r) tuples, box as [xmin, ymin, zmin, xmax, ymax, zmax]."""
-    grains, box = [], None
-    with open(path) as f:
-        for lineno, line in enumerate(f, 1):
-            s = line.strip()
-            if not s:
-                continue
-            if s.startswith('#'):
-                w = s[1:].split()
-                if w and w[0] == 'box':
-                    if len(w) != 7:
-                        raise ValueError("%s:%d: '# box' needs 6 numbers" % (path, lineno))
-                    box = [float(v) for v in w[1:]]
-                continue
-            w = s.split()
-            if len(w) != 4:
-                raise ValueError("%s:%d: expected 'x y z r'" % (path, lineno))
-            x, y, z, r = (float(v) for v in w)
-            if not r > 0:
-                raise ValueError("%s:%d: radius must be > 0" % (path, lineno))
-            grains.append((x, y, z, r))
-    if box is None:
-        raise ValueError("%s: no '# box xmin ymin zmin xmax ymax zmax' line" % path)
-    if not grains:
-        raise ValueError("%s: no grains" % path)
-    if not all(box[i] < box[i + 3] for i in range(3)):
-        raise ValueError("%s: box min must be below box max on every axis" % path)
-    return grains, box
+# The packing reader is shared with the other peer scripts (packing_io.py beside this one).
+sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
+from packing_io import read_packing  # noqa: E402
 
 
 def convert(packing, prefix, density=1000.0):

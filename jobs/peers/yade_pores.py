@@ -9,6 +9,7 @@
 # The last line printed is "RESULT {json}" (see README.md for the keys and what each time covers).
 import json
 import math
+import os
 import sys
 import time
 
@@ -22,29 +23,9 @@ def die(msg):
     sys.exit(2)
 
 
-def read_packing(path):
-    grains, box = [], None
-    with open(path) as f:
-        for lineno, line in enumerate(f, 1):
-            s = line.strip()
-            if not s:
-                continue
-            if s.startswith('#'):
-                w = s[1:].split()
-                if w and w[0] == 'box':
-                    if len(w) != 7:
-                        die("%s:%d: '# box' needs 6 numbers" % (path, lineno))
-                    box = [float(v) for v in w[1:]]
-                continue
-            w = s.split()
-            if len(w) != 4:
-                die("%s:%d: expected 'x y z r'" % (path, lineno))
-            grains.append(tuple(float(v) for v in w))
-    if box is None:
-        die("%s: no '# box xmin ymin zmin xmax ymax zmax' line" % path)
-    if not grains:
-        die("%s: no grains" % path)
-    return grains, box
+# The packing reader is shared with the other peer scripts (packing_io.py beside this one).
+sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
+from packing_io import read_packing  # noqa: E402
 
 
 def median(v):

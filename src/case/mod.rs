@@ -183,6 +183,11 @@ pub struct PoresSection {
     /// Width of the triangulation halo on each side of a rank's slab, in largest grain diameters;
     /// default 4 (checked: a too thin halo is an error, not a wrong mesh).
     pub halo_diameters: f64,
+    /// Floor of a facet's throat length, in hydraulic diameters 2 R_h; default 1. The length is the
+    /// distance between the two cells' power centres, which vanishes for nearly cospherical cells
+    /// and would make their conductance A_f R_h^2 / (2 mu L) arbitrarily large (the reference code
+    /// floors it at 1e-6 hydraulic diameters, which leaves conductances over 14 decades here).
+    pub throat_length_floor: f64,
     /// Also write the tetrahedral mesh with cell data.
     pub write_mesh: bool,
 }
@@ -200,6 +205,7 @@ impl Default for PoresSection {
             multi_facet: MultiFacet::Combine,
             wall_gap_fraction: 1.0,
             halo_diameters: 4.0,
+            throat_length_floor: 1.0,
             write_mesh: false,
         }
     }

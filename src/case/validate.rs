@@ -181,6 +181,7 @@ impl Case {
             positive("pores.surface_tension", p.surface_tension)?;
             within("pores.final_ratio", p.final_ratio, p.final_ratio > 0.0 && p.final_ratio <= 50.0, "must be in (0, 50]")?;
             within("pores.wall_gap_fraction", p.wall_gap_fraction, p.wall_gap_fraction >= 0.0, "must be >= 0")?;
+            within("pores.throat_length_floor", p.throat_length_floor, p.throat_length_floor >= 0.0, "must be >= 0 (in hydraulic diameters)")?;
             within("pores.halo_diameters", p.halo_diameters, p.halo_diameters >= 1.0, "must be >= 1")?;
             if p.max_cells_per_unit < 1 {
                 return Err(bad("pores.max_cells_per_unit", 0, "must be >= 1"));

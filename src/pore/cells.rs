@@ -34,7 +34,6 @@ use crate::par::slab::Slabs;
 use crate::par::Comm;
 use crate::tri::Triangulation;
 use nalgebra::Vector3;
-use std::f64::consts::PI;
 
 /// Number of f64 in one packed cell record.
 pub const REC_LEN: usize = 48;
@@ -319,17 +318,7 @@ pub fn owned_cells(
             }
         }
         let centre = pc.unwrap_or((x[0] + x[1] + x[2] + x[3]) * 0.25);
-        let mut void = tet;
-        for k in 0..4 {
-            void -= om[k] * r[k].powi(3) / 3.0;
-        }
-        let dih = geom::dihedral_angles(&x);
-        for (e, &(a, b)) in geom::TET_EDGES.iter().enumerate() {
-            if r[a] > 0.0 && r[b] > 0.0 {
-                let lens = geom::lens_volume(r[a], r[b], (x[a] - x[b]).norm());
-                void += lens * dih[e] / (2.0 * PI);
-            }
-        }
+        let mut void = super::rates::cell_void_with(&x, &r, &om, &geom::dihedral_angles(&x));
         let wall_mask = v.iter().fold(0u8, |m, &i| m | ids.walls_of(ps.gid[i as usize]));
         if wall_mask != 0 {
             for k in 0..4 {

@@ -18,12 +18,16 @@ use std::f64::consts::PI;
 /// Void volume of a cell with vertex centres `x` [m] and radii `r` [m] (0 for wall vertices),
 /// without wall caps: V_tet - sum Omega R^3 / 3 + shared lenses [m^3].
 pub fn cell_void(x: &[Vector3<f64>; 4], r: &[f64; 4]) -> f64 {
-    let om = geom::solid_angles(x);
+    cell_void_with(x, r, &geom::solid_angles(x), &geom::dihedral_angles(x))
+}
+
+/// [`cell_void`] with the solid angles `om` [sr] and dihedral angles `dih` [rad] of the cell
+/// already computed.
+pub fn cell_void_with(x: &[Vector3<f64>; 4], r: &[f64; 4], om: &[f64; 4], dih: &[f64; 6]) -> f64 {
     let mut v = geom::tet_volume_signed(&x[0], &x[1], &x[2], &x[3]).abs();
     for k in 0..4 {
         v -= om[k] * r[k].powi(3) / 3.0;
     }
-    let dih = geom::dihedral_angles(x);
     for (e, &(a, b)) in geom::TET_EDGES.iter().enumerate() {
         if r[a] > 0.0 && r[b] > 0.0 {
             v += geom::lens_volume(r[a], r[b], (x[a] - x[b]).norm()) * dih[e] / (2.0 * PI);

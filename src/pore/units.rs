@@ -255,7 +255,7 @@ impl Network {
                 let hs = a.half_surface[i] + b.half_surface[j];
                 let rh = if hs > 0.0 && hv > 0.0 { geom::hydraulic_radius(hv, hs) } else { 0.0 };
                 let dx = [a.centre[0] - b.centre[0], a.centre[1] - b.centre[1], a.centre[2] - b.centre[2]];
-                let len = (dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]).sqrt().max(1e-6 * 2.0 * rh);
+                let len = (dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]).sqrt().max(s.throat_length_floor * 2.0 * rh);
                 let k = if rh > 0.0 && len > 0.0 { a.fluid_area[i] * rh * rh / (2.0 * len) } else { 0.0 };
                 let key = (ua.min(ub), ua.max(ub));
                 let t = acc.entry(key).or_insert(Throat {
