@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Benchmark of the saturated pressure solve (issue 5): setup and solve time and iterations of
 # BoomerAMG-PCG on 1 and 2 ranks, and of the direct sparse Cholesky (faer) on 1 rank, for the dry
-# 3000-grain packing, the 30 000-grain bed and a 300 000-grain grid packing.
-#   bash jobs/bench-flow.sh [OUT_DIR]     (needs out/dry-packing/packing.txt and out/bed-30k/packing.txt)
+# 3000-grain packing and jittered-grid packings of 30 000 and 300 000 grains (walls touching the
+# grains on all sides; a settled bed with an empty top is not a permeameter).
+#   bash jobs/bench-flow.sh [OUT_DIR] [SIZES]   (needs out/dry-packing/packing.txt; SIZES default "3k 30k 300k")
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-out/bench-flow}
@@ -10,9 +11,10 @@ mkdir -p "$OUT"
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 cargo build --release --quiet --example bench_pores
 BIN=target/release/swell-hpc
+[ -f "$OUT/grid-30k.txt" ] || target/release/examples/bench_pores --grid 30000 --write "$OUT/grid-30k.txt"
 [ -f "$OUT/grid-300k.txt" ] || target/release/examples/bench_pores --grid 300000 --write "$OUT/grid-300k.txt"
-declare -A PACK=([3k]=out/dry-packing/packing.txt [30k]=out/bed-30k/packing.txt [300k]=$OUT/grid-300k.txt)
-for size in 3k 30k 300k; do
+declare -A PACK=([3k]=out/dry-packing/packing.txt [30k]=$OUT/grid-30k.txt [300k]=$OUT/grid-300k.txt)
+for size in ${2:-3k 30k 300k}; do
   for method in pcg direct; do
     case_file="$OUT/flow-$size-$method.toml"
     sed -e "s|name = \"permeability\"|name = \"flow-$size-$method\"|" \
