@@ -2,9 +2,11 @@
 //! triangulation, and the geometry of every cell this rank owns.
 //!
 //! **Walls.** The six box walls are made part of the triangulation by *wall vertices* lying exactly
-//! on the wall planes: the eight box corners, the projection of every grain whose surface is within
-//! `wall_gap_fraction` x R of a wall onto that wall, and for a grain near two walls its projection
-//! onto their common edge. The hull of the point set is then the box itself, so the cells tile the
+//! on the wall planes: the eight box corners, the projection onto a wall of every grain of the
+//! outermost layer facing it (its gap to the wall exceeds the smallest grain-wall gap of the packing
+//! by less than `wall_gap_fraction` x R; for a compacted packing the smallest gap is a contact, and
+//! for a bed under a distant wall, such as a free top, the top layer is still projected), and for a
+//! grain near two walls its projection onto their common edge. The hull of the point set is then the box itself, so the cells tile the
 //! box exactly and the void between the outermost grains and a wall is part of the network. A wall
 //! vertex has no solid (radius 0 in the geometry); for the combinatorics it carries the weight R^2
 //! of the grain it was projected from, so that the grain, which touches the wall, does not hide it
@@ -114,7 +116,9 @@ pub struct GrainPoint {
 
 /// Builds the point set of `grains` (owned and halo) inside the box `walls` (positions of x_min,
 /// x_max, ..., z_max [m]); corners only where `keep_corner` says so.
-pub fn point_set(grains: &[GrainPoint], walls: &[f64; 6], ids: IdSpace, gap_fraction: f64, keep_corner: impl Fn(&[f64; 3]) -> bool) -> PointSet {
+/// `min_gap[w]` is the smallest gap between a grain surface and wall w over the whole packing [m]
+/// (see [`min_wall_gaps`]).
+pub fn point_set(grains: &[GrainPoint], walls: &[f64; 6], min_gap: &[f64; 6], ids: IdSpace, gap_fraction: f64, keep_corner: impl Fn(&[f64; 3]) -> bool) -> PointSet {
     let mut pts: Vec<(u64, [f64; 3], f64, f64)> = Vec::with_capacity(grains.len() * 2 + 8);
     for k in 0..8u8 {
         let c = [walls[(k & 1) as usize], walls[2 + ((k >> 1) & 1) as usize], walls[4 + ((k >> 2) & 1) as usize]];
@@ -127,7 +131,7 @@ pub fn point_set(grains: &[GrainPoint], walls: &[f64; 6], ids: IdSpace, gap_frac
         let near = |w: usize| {
             let a = w / 2;
             let d = if w % 2 == 0 { g.pos[a] - walls[w] } else { walls[w] - g.pos[a] };
-            d - r < gap_fraction * r
+            d - r - min_gap[w].max(0.0) < gap_fraction * r
         };
         pts.push((g.id, g.pos, r, r * r));
         for w in 0..6 {
@@ -154,6 +158,20 @@ pub fn point_set(grains: &[GrainPoint], walls: &[f64; 6], ids: IdSpace, gap_frac
         radius: pts.iter().map(|p| p.2).collect(),
         weight: pts.iter().map(|p| p.3).collect(),
     }
+}
+
+/// Smallest gap between a grain surface and each wall (x_min, ..., z_max) among `grains` [m];
+/// negative when a grain overlaps the wall, +inf without grains. Reduce with a minimum over ranks.
+pub fn min_wall_gaps(grains: &[GrainPoint], walls: &[f64; 6]) -> [f64; 6] {
+    let mut g = [f64::INFINITY; 6];
+    for p in grains {
+        for (w, gw) in g.iter_mut().enumerate() {
+            let a = w / 2;
+            let d = if w % 2 == 0 { p.pos[a] - walls[w] } else { walls[w] - p.pos[a] };
+            *gw = gw.min(d - p.radius);
+        }
+    }
+    g
 }
 
 /// Geometry of one cell, in the canonical vertex order (ascending global id).

@@ -151,7 +151,9 @@ pub fn build(owned: &[GrainPoint], walls: &[f64; 6], slabs: &Slabs, s: &PoresSec
         all.push(GrainPoint { id: r[0] as u64, pos: [r[1], r[2], r[3]], radius: r[4] });
     }
     let (h_lo, h_hi) = (lo - halo, hi + halo);
-    let ps = cells::point_set(&all, walls, ids, s.wall_gap_fraction, |c| c[axis] >= h_lo && c[axis] <= h_hi);
+    let mut min_gap = cells::min_wall_gaps(owned, walls);
+    comm.min_in_place(&mut min_gap);
+    let ps = cells::point_set(&all, walls, &min_gap, ids, s.wall_gap_fraction, |c| c[axis] >= h_lo && c[axis] <= h_hi);
     let (mut recs, local, tri) = cells::owned_cells(&ps, walls, slabs, (h_lo, h_hi), s, ids, comm)?;
     let mut bad = [local.uncertified as u64];
     comm.sum_u64_in_place(&mut bad);
