@@ -91,163 +91,227 @@ fn imposed(bc: &[WallFlow; 6], walls: u8) -> Option<f64> {
     })
 }
 
+/// The units of this rank (owned, then halo) by global id.
+struct Units<'a> {
+    a: &'a Assembly,
+    index: rustc_hash::FxHashMap<u64, usize>,
+    /// First owned global id and number of owned units.
+    lo: u64,
+    n: usize,
+}
+
+impl<'a> Units<'a> {
+    fn new(a: &'a Assembly, comm: &Comm) -> Self {
+        let index = a.units.iter().enumerate().map(|(i, u)| (u.gid, i)).collect();
+        let owned = &a.units[..a.owned_units];
+        let lo = owned.first().map_or_else(|| comm.exclusive_offset(0), |u| u.gid);
+        Self { a, index, lo, n: owned.len() }
+    }
+    fn get(&self, g: u64) -> &crate::pore::PoreUnit {
+        &self.a.units[self.index[&g]]
+    }
+    /// Row of an owned unit, or None.
+    fn row(&self, g: u64) -> Option<usize> {
+        (g >= self.lo && g < self.lo + self.n as u64).then(|| (g - self.lo) as usize)
+    }
+    fn owned(&self) -> &'a [crate::pore::PoreUnit] {
+        &self.a.units[..self.a.owned_units]
+    }
+}
+
 /// Solves the saturated system on the assembly `a` in the box `walls` (positions [m]) with the
-/// grains' total surface `solid_surface` [m^2] (for clamping). Collective.
+/// grains' total surface `solid_surface` [m^2] (for clamping). Collective. The stages:
+/// conductances, floating clusters, assembly of the scaled system, solve, fluxes, permeability.
 pub fn solve_saturated(a: &Assembly, walls: &[f64; 6], solid_surface: f64, f: &FlowSection, comm: &Comm) -> Result<SaturatedFlow, FlowError> {
     let t0 = std::time::Instant::now();
     let bc = f.walls.as_array();
     if !bc.iter().any(|b| matches!(b, WallFlow::Pressure { .. })) {
         return Err(FlowError::NoDirichlet);
     }
-    let mu = f.viscosity;
-    let mut idx: rustc_hash::FxHashMap<u64, usize> = Default::default();
-    for (i, u) in a.units.iter().enumerate() {
-        idx.insert(u.gid, i);
-    }
-    // Conductances, with optional clamping against K_g.
-    let len = |t: &crate::pore::Throat| {
-        let (p, q) = (a.units[idx[&t.units[0]]].position, a.units[idx[&t.units[1]]].position);
-        ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-    };
-    let mut k: Vec<f64> = a.throats.iter().map(|t| t.conductance_factor / mu).collect();
-    let mut clamped = 0u64;
-    if let Some(c) = &f.clamp {
-        let own_t = &a.throats[..a.owned_throats];
-        let mut sums = [ExactSum::new(), ExactSum::new(), ExactSum::new()];
-        for t in own_t {
-            sums[0].add(len(t));
-            sums[1].add(1.0);
-        }
-        for u in &a.units[..a.owned_units] {
-            sums[2].add(u.volume);
-        }
-        comm.sum_exact(&mut sums);
-        let l_mean = sums[0].value() / sums[1].value().max(1.0);
-        let kg = l_mean * sums[2].value() / (8.0 * mu * solid_surface);
-        for (i, kv) in k.iter_mut().enumerate() {
-            let v = kv.clamp(c.min * kg, c.max * kg);
-            if v != *kv && i < a.owned_throats {
-                clamped += 1;
-            }
-            *kv = v;
-        }
-        let mut cl = [clamped];
-        comm.sum_u64_in_place(&mut cl);
-        clamped = cl[0];
-    }
-    // Floating clusters: breadth-first search on rank 0 over the whole network.
-    let mut floating: Vec<f64> = Vec::new();
-    let mut clusters = 0usize;
-    if let Some(net) = &a.network {
-        let nu = net.units.len();
-        let mut adj_start = vec![0usize; nu + 1];
-        // A throat conducts when its conductance is positive after clamping (a positive lower
-        // bound makes every throat conduct).
-        let all_conduct = f.clamp.is_some_and(|c| c.min > 0.0);
-        let kk: Vec<f64> = net.throats.iter().map(|t| if all_conduct { 1.0 } else { t.conductance_factor }).collect();
-        for (t, &kv) in net.throats.iter().zip(&kk) {
-            if kv > 0.0 {
-                adj_start[t.units[0] as usize + 1] += 1;
-                adj_start[t.units[1] as usize + 1] += 1;
-            }
-        }
-        for i in 0..nu {
-            adj_start[i + 1] += adj_start[i];
-        }
-        let mut fill = adj_start.clone();
-        let mut adj = vec![0u32; adj_start[nu]];
-        for (t, &kv) in net.throats.iter().zip(&kk) {
-            if kv > 0.0 {
-                let (x, y) = (t.units[0] as usize, t.units[1] as usize);
-                adj[fill[x]] = y as u32;
-                fill[x] += 1;
-                adj[fill[y]] = x as u32;
-                fill[y] += 1;
-            }
-        }
-        let mut seen = vec![false; nu];
-        let mut stack: Vec<u32> = net.units.iter().filter(|u| imposed(&bc, u.walls).is_some()).map(|u| u.gid as u32).collect();
-        for &s in &stack {
-            seen[s as usize] = true;
-        }
-        while let Some(x) = stack.pop() {
-            for &y in &adj[adj_start[x as usize]..adj_start[x as usize + 1]] {
-                if !seen[y as usize] {
-                    seen[y as usize] = true;
-                    stack.push(y);
-                }
-            }
-        }
-        // Count the clusters among the unseen units.
-        for s in 0..nu {
-            if !seen[s] {
-                clusters += 1;
-                seen[s] = true;
-                let mut st = vec![s as u32];
-                while let Some(x) = st.pop() {
-                    floating.push(x as f64);
-                    for &y in &adj[adj_start[x as usize]..adj_start[x as usize + 1]] {
-                        if !seen[y as usize] {
-                            seen[y as usize] = true;
-                            st.push(y);
-                        }
-                    }
-                }
-            }
-        }
-        floating.sort_by(f64::total_cmp);
-        floating.push(clusters as f64);
-    }
-    comm.broadcast_f64(&mut floating);
-    let clusters = floating.pop().unwrap_or(0.0) as usize;
-    let floating: Vec<u64> = floating.iter().map(|&x| x as u64).collect();
+    let units = Units::new(a, comm);
+    let (k, clamped) = conductances(&units, f, solid_surface, comm);
+    let (floating, clusters) = floating_units(a, &bc, f, comm);
     if !floating.is_empty() && f.floating == FloatingClusters::Error {
         return Err(FlowError::FloatingCluster { units: floating.len(), clusters });
     }
     let is_floating = |g: u64| floating.binary_search(&g).is_ok();
-
-    // Assembly of the owned rows.
-    let owned = &a.units[..a.owned_units];
-    let lo = owned.first().map_or_else(|| comm.exclusive_offset(0), |u| u.gid);
     let ctx = HypreContext::new(comm)?;
-    let part = ctx.partition(lo..lo + owned.len() as u64)?;
-    let mut m = DistMatrix::builder(&part);
-    let mut rhs = vec![0.0; owned.len()];
+    let part = ctx.partition(units.lo..units.lo + units.n as u64)?;
+    let (mat, rhs, scale) = assemble(&units, &bc, &k, &is_floating, &part, comm)?;
+    let b = DistVector::from_local(&part, &rhs)?;
+    let mut x = DistVector::zeros(&part)?;
+    let assembly_s = t0.elapsed().as_secs_f64();
+    let mut solver = Solver::new(&ctx, f.solver.clone())?;
+    let report = solver.solve(&mat, &b, &mut x)?;
+    let owned = units.owned();
+    let excluded: Vec<bool> = owned.iter().map(|u| is_floating(u.gid)).collect();
+    let pressure: Vec<f64> = x
+        .to_local()?
+        .iter()
+        .zip(owned)
+        .zip(&excluded)
+        .map(|((y, u), &e)| if e { 0.0 } else { y / scale[u.gid as usize].sqrt() })
+        .collect();
+    // Every unit's pressure on every rank, in global order (ranks own contiguous ranges).
+    let mut all_p: Vec<f64> = comm.gather_to_root(&pressure).concat();
+    comm.broadcast_f64(&mut all_p);
+    let wall_flux = wall_fluxes(&units, &bc, &k, &all_p, comm);
+    let max_imbalance = imbalance(&units, &bc, &k, &all_p, &is_floating, &wall_flux, comm);
+    Ok(SaturatedFlow {
+        pressure,
+        excluded,
+        wall_flux,
+        max_imbalance,
+        report,
+        units: a.total_units,
+        excluded_units: floating.len() as u64,
+        clamped,
+        permeability: permeability(&bc, walls, f.viscosity, &wall_flux),
+        assembly_s,
+    })
+}
+
+/// Throat conductances k = factor / mu [m^3/(Pa s)] of this rank's throats, clamped to
+/// [min, max] K_g if asked (K_g = L_mean V_void / (8 mu S_solid)); and the number clamped.
+fn conductances(units: &Units, f: &FlowSection, solid_surface: f64, comm: &Comm) -> (Vec<f64>, u64) {
+    let a = units.a;
+    let mu = f.viscosity;
+    let mut k: Vec<f64> = a.throats.iter().map(|t| t.conductance_factor / mu).collect();
+    let Some(c) = &f.clamp else { return (k, 0) };
+    let len = |t: &crate::pore::Throat| {
+        let (p, q) = (units.get(t.units[0]).position, units.get(t.units[1]).position);
+        ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+    };
+    let mut sums = [ExactSum::new(), ExactSum::new(), ExactSum::new()];
+    for t in &a.throats[..a.owned_throats] {
+        sums[0].add(len(t));
+        sums[1].add(1.0);
+    }
+    for u in units.owned() {
+        sums[2].add(u.volume);
+    }
+    comm.sum_exact(&mut sums);
+    let l_mean = sums[0].value() / sums[1].value().max(1.0);
+    let kg = l_mean * sums[2].value() / (8.0 * mu * solid_surface);
+    let mut clamped = [0u64];
+    for (i, kv) in k.iter_mut().enumerate() {
+        let v = kv.clamp(c.min * kg, c.max * kg);
+        if v != *kv && i < a.owned_throats {
+            clamped[0] += 1;
+        }
+        *kv = v;
+    }
+    comm.sum_u64_in_place(&mut clamped);
+    (k, clamped[0])
+}
+
+/// Units that no conducting path links to a Dirichlet unit (ascending global ids) and the number
+/// of clusters they form: a breadth-first search on rank 0 over the whole network, broadcast.
+fn floating_units(a: &Assembly, bc: &[WallFlow; 6], f: &FlowSection, comm: &Comm) -> (Vec<u64>, usize) {
+    let mut out: Vec<f64> = Vec::new();
+    if let Some(net) = &a.network {
+        let nu = net.units.len();
+        // A throat conducts when its conductance is positive after clamping (a positive lower
+        // bound makes every throat conduct).
+        let all_conduct = f.clamp.is_some_and(|c| c.min > 0.0);
+        let conducts = |t: &crate::pore::Throat| all_conduct || t.conductance_factor > 0.0;
+        let mut start = vec![0usize; nu + 1];
+        for t in net.throats.iter().filter(|t| conducts(t)) {
+            start[t.units[0] as usize + 1] += 1;
+            start[t.units[1] as usize + 1] += 1;
+        }
+        for i in 0..nu {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut adj = vec![0u32; start[nu]];
+        for t in net.throats.iter().filter(|t| conducts(t)) {
+            let (x, y) = (t.units[0] as usize, t.units[1] as usize);
+            adj[fill[x]] = y as u32;
+            fill[x] += 1;
+            adj[fill[y]] = x as u32;
+            fill[y] += 1;
+        }
+        let mut seen = vec![false; nu];
+        let visit = |roots: Vec<u32>, seen: &mut Vec<bool>, out: Option<&mut Vec<f64>>| {
+            let mut stack = roots;
+            for &s in &stack {
+                seen[s as usize] = true;
+            }
+            let mut got = Vec::new();
+            while let Some(x) = stack.pop() {
+                got.push(x as f64);
+                for &y in &adj[start[x as usize]..start[x as usize + 1]] {
+                    if !seen[y as usize] {
+                        seen[y as usize] = true;
+                        stack.push(y);
+                    }
+                }
+            }
+            if let Some(o) = out {
+                o.extend(got);
+            }
+        };
+        let roots: Vec<u32> = net.units.iter().filter(|u| imposed(bc, u.walls).is_some()).map(|u| u.gid as u32).collect();
+        visit(roots, &mut seen, None);
+        let mut clusters = 0usize;
+        for s in 0..nu {
+            if !seen[s] {
+                clusters += 1;
+                visit(vec![s as u32], &mut seen, Some(&mut out));
+            }
+        }
+        out.sort_by(f64::total_cmp);
+        out.push(clusters as f64);
+    }
+    comm.broadcast_f64(&mut out);
+    let clusters = out.pop().unwrap_or(0.0) as usize;
+    (out.iter().map(|&x| x as u64).collect(), clusters)
+}
+
+/// Assembles the owned rows of the diagonally scaled system: the matrix, the right-hand side, and
+/// every unit's diagonal D (global order) so that p = y / D^(1/2). Scaling to a unit diagonal makes
+/// the solver's relative residual bound the mass imbalance of every unit, whatever the spread of the
+/// conductances.
+fn assemble(
+    units: &Units,
+    bc: &[WallFlow; 6],
+    k: &[f64],
+    is_floating: &dyn Fn(u64) -> bool,
+    part: &crate::linalg::RowPartition,
+    comm: &Comm,
+) -> Result<(DistMatrix, Vec<f64>, Vec<f64>), FlowError> {
+    let a = units.a;
+    let owned = units.owned();
     let mut diag = vec![0.0; owned.len()];
-    for (t, &kv) in a.throats.iter().zip(&k) {
-        for me in t.units {
-            if me >= lo && me < lo + owned.len() as u64 {
-                diag[(me - lo) as usize] += kv;
+    for (t, &kv) in a.throats.iter().zip(k) {
+        for g in t.units {
+            if let Some(i) = units.row(g) {
+                diag[i] += kv;
             }
         }
     }
-    // Diagonal scaling: the system is solved for y = D^(1/2) p with D the diagonal, so that every
-    // row has a unit diagonal and the solver's relative residual bounds the mass imbalance of every
-    // unit, whatever the spread of the conductances (they span many decades: a throat between two
-    // nearly coincident power centres is very short).
-    for (i, u) in owned.iter().enumerate() {
-        if is_floating(u.gid) || diag[i] <= 0.0 {
-            diag[i] = 1.0;
+    for (d, u) in diag.iter_mut().zip(owned) {
+        if is_floating(u.gid) || *d <= 0.0 {
+            *d = 1.0;
         }
     }
     let mut all_d: Vec<f64> = comm.gather_to_root(&diag).concat();
     comm.broadcast_f64(&mut all_d);
     let sq = |g: u64| all_d[g as usize].sqrt();
-    for (t, &kv) in a.throats.iter().zip(&k) {
+    let mut m = DistMatrix::builder(part);
+    let mut rhs = vec![0.0; owned.len()];
+    for (t, &kv) in a.throats.iter().zip(k) {
         if kv == 0.0 {
             continue;
         }
         for (me, other) in [(t.units[0], t.units[1]), (t.units[1], t.units[0])] {
-            if me < lo || me >= lo + owned.len() as u64 {
+            let Some(i) = units.row(me) else { continue };
+            if is_floating(me) || is_floating(other) || imposed(bc, units.get(me).walls).is_some() {
                 continue;
             }
-            let ui = &a.units[idx[&me]];
-            let uo = &a.units[idx[&other]];
-            if is_floating(me) || is_floating(other) || imposed(&bc, ui.walls).is_some() {
-                continue;
-            }
-            match imposed(&bc, uo.walls) {
-                Some(p) => rhs[(me - lo) as usize] += kv * p,
+            match imposed(bc, units.get(other).walls) {
+                Some(p) => rhs[i] += kv * p,
                 None => m.add(me, other, -kv / (sq(me) * sq(other)))?,
             }
         }
@@ -257,72 +321,68 @@ pub fn solve_saturated(a: &Assembly, walls: &[f64; 6], solid_surface: f64, f: &F
         m.add(g, g, 1.0)?;
         if is_floating(g) {
             rhs[i] = 0.0;
-        } else if let Some(p) = imposed(&bc, u.walls) {
+        } else if let Some(p) = imposed(bc, u.walls) {
             rhs[i] = diag[i] * p;
         }
         rhs[i] /= sq(g);
     }
-    let mat = m.assemble()?;
-    let b = DistVector::from_local(&part, &rhs)?;
-    let mut x = DistVector::zeros(&part)?;
-    let assembly_s = t0.elapsed().as_secs_f64();
-    let mut solver = Solver::new(&ctx, f.solver.clone())?;
-    let report = solver.solve(&mat, &b, &mut x)?;
-    let mut p_own = x.to_local()?;
-    for (p, u) in p_own.iter_mut().zip(owned) {
-        *p /= sq(u.gid);
-    }
-    let excluded: Vec<bool> = owned.iter().map(|u| is_floating(u.gid)).collect();
-    for (p, &e) in p_own.iter_mut().zip(&excluded) {
-        if e {
-            *p = 0.0;
-        }
-    }
-    // Every unit's pressure on every rank, in global order (ranks own contiguous ranges).
-    let mut all_p: Vec<f64> = comm.gather_to_root(&p_own).concat();
-    comm.broadcast_f64(&mut all_p);
-    let pressure_of = |g: u64| all_p[g as usize];
-    // Wall fluxes (throats counted on the rank of their lower unit) and unit imbalance.
-    let mut flux = [ExactSum::new(), ExactSum::new(), ExactSum::new(), ExactSum::new(), ExactSum::new(), ExactSum::new()];
-    for (t, &kv) in a.throats[..a.owned_throats].iter().zip(&k) {
-        let (u0, u1) = (&a.units[idx[&t.units[0]]], &a.units[idx[&t.units[1]]]);
-        for w in 0..6 {
-            if !matches!(bc[w], WallFlow::Pressure { .. }) {
-                continue;
-            }
-            let (in0, in1) = (imposed(&bc, u0.walls).is_some() && u0.walls & (1 << w) != 0, imposed(&bc, u1.walls).is_some() && u1.walls & (1 << w) != 0);
-            let q01 = kv * (pressure_of(t.units[0]) - pressure_of(t.units[1]));
-            if in1 && !in0 {
-                flux[w].add(q01); // from unit 0 into the wall unit 1: out through wall w
-            } else if in0 && !in1 {
-                flux[w].add(-q01);
+    Ok((m.assemble()?, rhs, all_d))
+}
+
+/// Net outflow through each wall with an imposed pressure [m^3/s]: the flow from the other units
+/// into that wall's units (throats counted on the rank of their lower unit).
+fn wall_fluxes(units: &Units, bc: &[WallFlow; 6], k: &[f64], p: &[f64], comm: &Comm) -> [f64; 6] {
+    let a = units.a;
+    let mut flux: [ExactSum; 6] = std::array::from_fn(|_| ExactSum::new());
+    for (t, &kv) in a.throats[..a.owned_throats].iter().zip(k) {
+        let (u0, u1) = (units.get(t.units[0]), units.get(t.units[1]));
+        let q01 = kv * (p[t.units[0] as usize] - p[t.units[1] as usize]);
+        for w in (0..6).filter(|&w| matches!(bc[w], WallFlow::Pressure { .. })) {
+            let on = |u: &crate::pore::PoreUnit| imposed(bc, u.walls).is_some() && u.walls & (1 << w) != 0;
+            match (on(u0), on(u1)) {
+                (false, true) => flux[w].add(q01),
+                (true, false) => flux[w].add(-q01),
+                _ => {}
             }
         }
     }
     comm.sum_exact(&mut flux);
-    let wall_flux: [f64; 6] = std::array::from_fn(|w| flux[w].value());
+    std::array::from_fn(|w| flux[w].value())
+}
+
+/// Largest |sum_j k_ij (p_i - p_j)| over the free units, relative to the mean wall flux.
+fn imbalance(units: &Units, bc: &[WallFlow; 6], k: &[f64], p: &[f64], is_floating: &dyn Fn(u64) -> bool, wall_flux: &[f64; 6], comm: &Comm) -> f64 {
+    let owned = units.owned();
     let mut net = vec![0.0; owned.len()];
-    for (t, &kv) in a.throats.iter().zip(&k) {
-        let q = kv * (pressure_of(t.units[0]) - pressure_of(t.units[1]));
-        if t.units[0] >= lo && t.units[0] < lo + owned.len() as u64 {
-            net[(t.units[0] - lo) as usize] += q;
+    for (t, &kv) in units.a.throats.iter().zip(k) {
+        let q = kv * (p[t.units[0] as usize] - p[t.units[1] as usize]);
+        if let Some(i) = units.row(t.units[0]) {
+            net[i] += q;
         }
-        if t.units[1] >= lo && t.units[1] < lo + owned.len() as u64 {
-            net[(t.units[1] - lo) as usize] -= q;
+        if let Some(i) = units.row(t.units[1]) {
+            net[i] -= q;
         }
     }
     let mut worst = [owned
         .iter()
         .zip(&net)
-        .filter(|(u, _)| !is_floating(u.gid) && imposed(&bc, u.walls).is_none())
+        .filter(|(u, _)| !is_floating(u.gid) && imposed(bc, u.walls).is_none())
         .map(|(_, q)| q.abs())
         .fold(0.0, f64::max)];
     comm.max_in_place(&mut worst);
-    let flux_scale = wall_flux.iter().map(|q| q.abs()).sum::<f64>() / 2.0;
-    let max_imbalance = if flux_scale > 0.0 { worst[0] / flux_scale } else { worst[0] };
-    // Permeability: one pair of opposite walls with imposed pressures.
-    let permeability = (0..3).find_map(|axis| {
-        let (Some(WallFlow::Pressure { value: p0 }), Some(WallFlow::Pressure { value: p1 })) = (bc.get(2 * axis).copied(), bc.get(2 * axis + 1).copied()) else {
+    let scale = wall_flux.iter().map(|q| q.abs()).sum::<f64>() / 2.0;
+    if scale > 0.0 {
+        worst[0] / scale
+    } else {
+        worst[0]
+    }
+}
+
+/// K = Q mu L / (A dP) when exactly one pair of opposite walls has (different) imposed pressures
+/// and the other walls are impermeable.
+fn permeability(bc: &[WallFlow; 6], walls: &[f64; 6], mu: f64, wall_flux: &[f64; 6]) -> Option<Permeability> {
+    (0..3).find_map(|axis| {
+        let (WallFlow::Pressure { value: p0 }, WallFlow::Pressure { value: p1 }) = (bc[2 * axis], bc[2 * axis + 1]) else {
             return None;
         };
         let others = bc.iter().enumerate().filter(|(w, _)| w / 2 != axis).all(|(_, b)| matches!(b, WallFlow::NoFlow));
@@ -344,17 +404,5 @@ pub fn solve_saturated(a: &Assembly, walls: &[f64; 6], solid_surface: f64, f: &F
             area_m2: area,
             pressure_drop_pa: dp,
         })
-    });
-    Ok(SaturatedFlow {
-        pressure: p_own,
-        excluded,
-        wall_flux,
-        max_imbalance,
-        report,
-        units: a.total_units,
-        excluded_units: floating.len() as u64,
-        clamped,
-        permeability,
-        assembly_s,
     })
 }
