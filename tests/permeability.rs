@@ -12,43 +12,7 @@ mod common;
 use common::{packing, write_packing};
 
 fn case(dir: &std::path::Path, name: &str, packing: &std::path::Path, flow: &str) -> std::path::PathBuf {
-    let path = dir.join(format!("{name}.toml"));
-    std::fs::write(
-        &path,
-        format!(
-            r#"[run]
-name = "{name}"
-max_steps = 0
-[grains]
-diameter = 2e-4
-density = 1000.0
-young_modulus = 10e3
-poisson_ratio = 0.3
-friction_deg = 5.5
-[box.walls]
-x_min = {{ mode = "fixed" }}
-x_max = {{ mode = "fixed" }}
-y_min = {{ mode = "fixed" }}
-y_max = {{ mode = "fixed" }}
-z_min = {{ mode = "fixed" }}
-z_max = {{ mode = "fixed" }}
-[protocol]
-initial = {{ kind = "file", path = "{}" }}
-[protocol.stage]
-kind = "dynamics"
-[output]
-final_packing = false
-[pores]
-halo_diameters = 3
-[flow]
-floating = "exclude"
-{flow}
-"#,
-            packing.display()
-        ),
-    )
-    .unwrap();
-    path
+    common::rigid_case(dir, name, packing, "halo_diameters = 3", &format!("[flow]\nfloating = \"exclude\"\n{flow}"))
 }
 
 const PERMEAMETER: &str = r#"walls.z_min = { kind = "pressure", value = 10.0 }

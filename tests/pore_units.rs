@@ -136,40 +136,7 @@ fn two_ranks_build_the_same_assembly_as_one() {
     let p = packing(400, 5);
     let pk = dir.path().join("packing.txt");
     write_packing(&pk, &p);
-    let case = dir.path().join("pores.toml");
-    std::fs::write(
-        &case,
-        format!(
-            r#"[run]
-name = "pores"
-max_steps = 0
-[grains]
-diameter = 2e-4
-density = 1000.0
-young_modulus = 10e3
-poisson_ratio = 0.3
-friction_deg = 5.5
-[box.walls]
-x_min = {{ mode = "fixed" }}
-x_max = {{ mode = "fixed" }}
-y_min = {{ mode = "fixed" }}
-y_max = {{ mode = "fixed" }}
-z_min = {{ mode = "fixed" }}
-z_max = {{ mode = "fixed" }}
-[protocol]
-initial = {{ kind = "file", path = "{}" }}
-[protocol.stage]
-kind = "dynamics"
-[output]
-final_packing = false
-[pores]
-write_mesh = true
-halo_diameters = 3
-"#,
-            pk.display()
-        ),
-    )
-    .unwrap();
+    let case = common::rigid_case(dir.path(), "pores", &pk, "write_mesh = true\nhalo_diameters = 3", "");
     let o1 = dir.path().join("one");
     let o2 = dir.path().join("two");
     let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", o1.to_str().unwrap()]);

@@ -212,3 +212,18 @@ pub fn write_packing(path: &std::path::Path, p: &Packing) {
     std::fs::write(path, s).unwrap();
 }
 
+
+/// Writes `DIR/NAME.toml`: a rigid scene (no DEM step) on the packing file `packing`, with six
+/// fixed walls, a `[pores]` section holding `pores` and then `rest` (e.g. a `[flow]` section).
+pub fn rigid_case(dir: &std::path::Path, name: &str, packing: &std::path::Path, pores: &str, rest: &str) -> std::path::PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    let walls: String = ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"].iter().map(|w| format!("{w} = {{ mode = \"fixed\" }}\n")).collect();
+    let text = format!(
+        "[run]\nname = \"{name}\"\nmax_steps = 0\n[grains]\ndiameter = 2e-4\ndensity = 1000.0\nyoung_modulus = 10e3\n\
+         poisson_ratio = 0.3\nfriction_deg = 5.5\n[box.walls]\n{walls}[protocol]\ninitial = {{ kind = \"file\", path = \"{}\" }}\n\
+         [protocol.stage]\nkind = \"dynamics\"\n[output]\nfinal_packing = false\n[pores]\n{pores}\n{rest}\n",
+        packing.display()
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
