@@ -6,9 +6,10 @@
 //! their centres, IMPES for the two-phase flow, and grain swelling driven by the wetted surface.
 //!
 //! Modules follow the physics stages, dependencies pointing one way:
-//! [`case`] (typed input) -> [`dem`] -> [`sim`] (the time loop and protocols) -> [`io`] (HDF5, XDMF,
-//! text packings, summaries), with [`par`] (communicator and reductions) underneath. The binary
-//! (`src/main.rs`) holds no physics.
+//! [`case`] (typed input) -> [`dem`] -> [`tri`] (regular triangulation) -> [`pore`] (pore units)
+//! -> [`flow`] (pressure) -> [`sim`] (the time loop and protocols) -> [`io`] (HDF5, XDMF, text
+//! packings, summaries), with [`par`] (communicator and reductions) and [`linalg`] (hypre, faer)
+//! underneath. The binary (`src/main.rs`) holds no physics.
 
 // Units are written in brackets after each quantity (`/// Young's modulus [Pa]`); rustdoc would
 // read `[Pa]` as a link to an item named Pa, so that one lint is off.
