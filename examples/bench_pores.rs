@@ -41,29 +41,20 @@ fn main() {
         (g, [0.0, l, 0.0, l, 0.0, l])
     } else {
         let path = args.first().map(String::as_str).unwrap_or("out/dry-packing/packing.txt");
-        let text = std::fs::read_to_string(path).expect("read packing");
-        let mut walls = [0.0; 6];
-        let mut g = Vec::new();
-        for line in text.lines() {
-            if let Some(b) = line.strip_prefix("# box ") {
-                let v: Vec<f64> = b.split_whitespace().map(|x| x.parse().unwrap()).collect();
-                walls = [v[0], v[3], v[1], v[4], v[2], v[5]];
-            } else if !line.starts_with('#') && !line.trim().is_empty() {
-                let v: Vec<f64> = line.split_whitespace().map(|x| x.parse().unwrap()).collect();
-                g.push(GrainPoint { id: g.len() as u64, pos: [v[0], v[1], v[2]], radius: v[3] });
-            }
-        }
+        let p = swell_hpc::io::packing_txt::read(std::path::Path::new(path)).expect("read packing");
+        let (lo, hi) = p.bounds.expect("the packing file has a `# box` line");
+        let walls = [lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]];
+        let g: Vec<GrainPoint> =
+            p.pos.iter().zip(&p.radius).enumerate().map(|(i, (x, &r))| GrainPoint { id: i as u64, pos: [x.x, x.y, x.z], radius: r }).collect();
         (g, walls)
     };
     if let Some(i) = args.iter().position(|a| a == "--write") {
-        let path = &args[i + 1];
-        let mut out = String::from("# swell-hpc packing: x y z r [m], one grain per line, in grain-id order\n");
-        out += &format!("# box {:?} {:?} {:?} {:?} {:?} {:?}\n", walls[0], walls[2], walls[4], walls[1], walls[3], walls[5]);
-        for g in &grains {
-            out += &format!("{:?} {:?} {:?} {:?}\n", g.pos[0], g.pos[1], g.pos[2], g.radius);
-        }
-        std::fs::write(path, out).expect("write packing");
-        println!("wrote {} grains to {path}", grains.len());
+        let path = std::path::Path::new(&args[i + 1]);
+        let pos: Vec<nalgebra::Vector3<f64>> = grains.iter().map(|g| nalgebra::Vector3::new(g.pos[0], g.pos[1], g.pos[2])).collect();
+        let radius: Vec<f64> = grains.iter().map(|g| g.radius).collect();
+        let bounds = ([walls[0], walls[2], walls[4]], [walls[1], walls[3], walls[5]]);
+        swell_hpc::io::packing_txt::write(path, &pos, &radius, bounds).expect("write packing");
+        println!("wrote {} grains to {}", grains.len(), path.display());
         return;
     }
     let repeat: usize = args.iter().rev().find_map(|s| s.parse().ok()).filter(|&r: &usize| r < 1000).unwrap_or(5);

@@ -92,23 +92,19 @@ pub fn migrate(g: &mut Grains, history: &mut History, slabs: &Slabs, comm: &Comm
 /// appends the ghosts received. Collective; ghosts must have been cleared.
 pub fn borders(g: &mut Grains, slabs: &Slabs, range: f64, comm: &Comm) -> Result<HaloLists, DemError> {
     let me = comm.rank();
-    let n = comm.size();
     let axis = slabs.axis;
-    let (lo, hi) = (slabs.lo(me), slabs.hi(me));
-    // An interior slab thinner than the range would need ghosts from two ranks away.
-    let thin = n > 1 && me > 0 && me + 1 < n && hi - lo < range;
-    if comm.any(thin) {
-        return Err(DemError::SlabTooThin { ranks: n, range });
+    if comm.any(slabs.interior_thinner_than(me, range)) {
+        return Err(DemError::SlabTooThin { ranks: comm.size(), range });
     }
     let mut lists = HaloLists::default();
     let (mut down, mut up) = (Vec::new(), Vec::new());
     for i in 0..g.owned {
-        let x = g.pos[i][axis];
-        if me > 0 && x < lo + range {
+        let (to_down, to_up) = slabs.near_faces(me, g.pos[i][axis], range);
+        if to_down {
             lists.send_down.push(i as u32);
             g.pack_ghost(i, &mut down);
         }
-        if me + 1 < n && x >= hi - range {
+        if to_up {
             lists.send_up.push(i as u32);
             g.pack_ghost(i, &mut up);
         }

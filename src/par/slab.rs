@@ -40,6 +40,24 @@ impl Slabs {
         self.bounds[rank + 1]
     }
 
+    fn ranks(&self) -> usize {
+        self.bounds.len() - 1
+    }
+
+    /// Whether `rank` is an interior slab thinner than `range` [m]: copies within `range` of its
+    /// faces would then have to come from two ranks away.
+    pub fn interior_thinner_than(&self, rank: usize, range: f64) -> bool {
+        let n = self.ranks();
+        n > 1 && rank > 0 && rank + 1 < n && self.hi(rank) - self.lo(rank) < range
+    }
+
+    /// Whether a point of `rank` at coordinate `x` lies within `range` [m] of its lower and of its
+    /// upper slab face, counting only faces with a neighbour rank behind them: the neighbours that
+    /// need a copy of it.
+    pub fn near_faces(&self, rank: usize, x: f64, range: f64) -> (bool, bool) {
+        (rank > 0 && x < self.lo(rank) + range, rank + 1 < self.ranks() && x >= self.hi(rank) - range)
+    }
+
     /// Balanced slabs for the coordinates of the grains each rank holds now (collective).
     pub fn balanced(axis: usize, local: &[f64], comm: &Comm) -> Self {
         let size = comm.size();

@@ -38,7 +38,7 @@ use crate::tri::Triangulation;
 use nalgebra::Vector3;
 
 /// Number of f64 in one packed cell record.
-pub const REC_LEN: usize = 48;
+pub const REC_LEN: usize = 34;
 
 /// Global-id layout of the points: grains keep their ids (< base); then the 8 corners, then the
 /// face vertices (6 blocks of `base`), then the edge vertices (12 blocks of `base`).
@@ -209,7 +209,6 @@ impl CellRec {
         for a in [&self.omega, &self.radius, &self.throat_radius, &self.fluid_area, &self.half_void, &self.half_surface] {
             out.extend(a.iter());
         }
-        out.resize(out.len() + REC_LEN - 34, 0.0);
     }
 
     pub fn unpack(r: &[f64]) -> Self {
@@ -256,7 +255,7 @@ pub fn owned_cells(
     settings: &PoresSection,
     ids: IdSpace,
     comm: &Comm,
-) -> Result<(Vec<CellRec>, LocalStats, Triangulation), crate::tri::TriError> {
+) -> Result<(Vec<CellRec>, LocalStats), crate::tri::TriError> {
     let t0 = std::time::Instant::now();
     let tri = Triangulation::build(&ps.pos, &ps.weight, 0x5eed)?;
     let tri_s = t0.elapsed().as_secs_f64();
@@ -284,32 +283,44 @@ pub fn owned_cells(
         let d = if w % 2 == 0 { ps.pos[i][a] - walls[w] } else { walls[w] - ps.pos[i][a] };
         geom::sphere_plane_overlap(ps.radius[i], d)
     };
-    let mut omegas: Vec<[f64; 4]> = Vec::with_capacity(cells.len());
-    for &c in &cells {
-        let v = canon(c);
-        let x = v.map(|i| v3(&ps.pos[i as usize]));
-        let om = geom::solid_angles(&x);
-        let wall_mask = v.iter().fold(0u8, |m, &i| m | ids.walls_of(ps.gid[i as usize]));
+    // The caps a cell shares: (local vertex, wall, cap volume) for each grain vertex that crosses a
+    // wall the cell has a vertex on.
+    let caps_in = |v: &[u32; 4], wall_mask: u8| {
+        let mut out: Vec<(usize, u8, f64)> = Vec::new();
         if wall_mask != 0 {
-            for k in 0..4 {
-                let i = v[k] as usize;
+            for (k, &vk) in v.iter().enumerate() {
+                let i = vk as usize;
                 if ps.radius[i] == 0.0 {
                     continue;
                 }
-                for w in 0..6u8 {
-                    if wall_mask & (1 << w) != 0 && cap_of(i, w as usize) > 0.0 {
-                        *cap_sum.entry((v[k], w)).or_insert(0.0) += om[k];
+                for w in (0..6u8).filter(|w| wall_mask & (1 << w) != 0) {
+                    let cap = cap_of(i, w as usize);
+                    if cap > 0.0 {
+                        out.push((k, w, cap));
                     }
                 }
             }
         }
-        omegas.push(om);
+        out
+    };
+    // Per local cell: canonical vertices, solid angles and the walls its vertices lie on.
+    let local: Vec<([u32; 4], [f64; 4], u8)> = cells
+        .iter()
+        .map(|&c| {
+            let v = canon(c);
+            let om = geom::solid_angles(&v.map(|i| v3(&ps.pos[i as usize])));
+            (v, om, v.iter().fold(0u8, |m, &i| m | ids.walls_of(ps.gid[i as usize])))
+        })
+        .collect();
+    for (v, om, mask) in &local {
+        for (k, w, _) in caps_in(v, *mask) {
+            *cap_sum.entry((v[k], w)).or_insert(0.0) += om[k];
+        }
     }
     let (h_lo, h_hi) = halo;
     let mut recs = Vec::new();
     let mut uncertified = 0usize;
-    for (ci, &c) in cells.iter().enumerate() {
-        let v = canon(c);
+    for &(v, om, wall_mask) in &local {
         let rc = refc(&v);
         if slabs.owner(rc) != me {
             continue;
@@ -317,7 +328,6 @@ pub fn owned_cells(
         let x = v.map(|i| v3(&ps.pos[i as usize]));
         let r = v.map(|i| ps.radius[i as usize]);
         let w = v.map(|i| ps.weight[i as usize]);
-        let om = omegas[ci];
         let tet = geom::tet_volume_signed(&x[0], &x[1], &x[2], &x[3]).abs();
         let pc = geom::power_centre(&x, &w);
         // Certification: no point outside the halo can have a smaller power at the power centre.
@@ -337,24 +347,10 @@ pub fn owned_cells(
         }
         let centre = pc.unwrap_or((x[0] + x[1] + x[2] + x[3]) * 0.25);
         let mut void = super::rates::cell_void_with(&x, &r, &om, &geom::dihedral_angles(&x));
-        let wall_mask = v.iter().fold(0u8, |m, &i| m | ids.walls_of(ps.gid[i as usize]));
-        if wall_mask != 0 {
-            for k in 0..4 {
-                let i = v[k] as usize;
-                if r[k] == 0.0 {
-                    continue;
-                }
-                for wl in 0..6u8 {
-                    if wall_mask & (1 << wl) != 0 {
-                        let cap = cap_of(i, wl as usize);
-                        if cap > 0.0 {
-                            let tot = cap_sum.get(&(v[k], wl)).copied().unwrap_or(0.0);
-                            if tot > 0.0 {
-                                void += cap * om[k] / tot;
-                            }
-                        }
-                    }
-                }
+        for (k, wl, cap) in caps_in(&v, wall_mask) {
+            let tot = cap_sum.get(&(v[k], wl)).copied().unwrap_or(0.0);
+            if tot > 0.0 {
+                void += cap * om[k] / tot;
             }
         }
         let mut throat_radius = [0.0; 4];
@@ -412,5 +408,5 @@ pub fn owned_cells(
         triangulation_s: tri_s,
         geometry_s: t1.elapsed().as_secs_f64(),
     };
-    Ok((recs, stats, tri))
+    Ok((recs, stats))
 }

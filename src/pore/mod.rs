@@ -12,7 +12,7 @@
 //! 4. [`rates::split_volume_change`]: the motion/growth split of each cell's void-volume change.
 //!
 //! **Distribution.** Stage 2 runs on every rank over its slab plus a halo; stage 3 runs on rank 0
-//! over the gathered cell records (about 0.35 kB per cell: fine up to a few million cells; a
+//! over the gathered cell records (about 0.27 kB per cell: fine up to a few million cells; a
 //! distributed merge is future work, see `docs/architecture.md`), and rank 0 broadcasts the unit and
 //! throat tables, of which each rank keeps the units it owns plus one layer of halo units. Unit ids
 //! follow the slab axis, so the units a rank owns have contiguous global ids, and neither ids nor
@@ -122,7 +122,6 @@ fn unpack_throat(r: &[f64]) -> Throat {
 /// whose wall planes are `walls` (x_min, x_max, y_min, y_max, z_min, z_max [m]). Collective.
 pub fn build(owned: &[GrainPoint], walls: &[f64; 6], slabs: &Slabs, s: &PoresSection, comm: &Comm) -> Result<Assembly, PoreError> {
     let me = comm.rank();
-    let size = comm.size();
     let mut ext = [owned.iter().map(|g| g.radius).fold(0.0, f64::max), owned.iter().map(|g| g.id as f64).fold(-1.0, f64::max)];
     comm.max_in_place(&mut ext);
     let (rmax, max_id) = (ext[0], ext[1]);
@@ -130,18 +129,18 @@ pub fn build(owned: &[GrainPoint], walls: &[f64; 6], slabs: &Slabs, s: &PoresSec
     let axis = slabs.axis;
     let halo = s.halo_diameters * 2.0 * rmax;
     let (lo, hi) = (slabs.lo(me), slabs.hi(me));
-    let thin = size > 1 && me > 0 && me + 1 < size && hi - lo < halo;
-    if comm.any(thin) {
+    if comm.any(slabs.interior_thinner_than(me, halo)) {
         return Err(PoreError::SlabTooThin { rank: me, halo });
     }
     // Halo grains from the neighbours.
     let pack = |g: &GrainPoint, out: &mut Vec<f64>| out.extend([g.id as f64, g.pos[0], g.pos[1], g.pos[2], g.radius]);
     let (mut down, mut up) = (Vec::new(), Vec::new());
     for g in owned {
-        if me > 0 && g.pos[axis] < lo + halo {
+        let (to_down, to_up) = slabs.near_faces(me, g.pos[axis], halo);
+        if to_down {
             pack(g, &mut down);
         }
-        if me + 1 < size && g.pos[axis] >= hi - halo {
+        if to_up {
             pack(g, &mut up);
         }
     }
@@ -154,7 +153,7 @@ pub fn build(owned: &[GrainPoint], walls: &[f64; 6], slabs: &Slabs, s: &PoresSec
     let mut min_gap = cells::min_wall_gaps(owned, walls);
     comm.min_in_place(&mut min_gap);
     let ps = cells::point_set(&all, walls, &min_gap, ids, s.wall_gap_fraction, |c| c[axis] >= h_lo && c[axis] <= h_hi);
-    let (mut recs, local, tri) = cells::owned_cells(&ps, walls, slabs, (h_lo, h_hi), s, ids, comm)?;
+    let (mut recs, local) = cells::owned_cells(&ps, walls, slabs, (h_lo, h_hi), s, ids, comm)?;
     let mut bad = [local.uncertified as u64];
     comm.sum_u64_in_place(&mut bad);
     if bad[0] > 0 {
@@ -164,7 +163,6 @@ pub fn build(owned: &[GrainPoint], walls: &[f64; 6], slabs: &Slabs, s: &PoresSec
     let gid_index: rustc_hash::FxHashMap<u64, u32> = ps.gid.iter().enumerate().map(|(i, &g)| (g, i as u32)).collect();
     let owned_cell_vertices: Vec<[f64; 3]> =
         recs.iter().flat_map(|r| r.key.map(|g| ps.pos[gid_index[&g] as usize])).collect();
-    drop(tri);
     let first_cell = comm.exclusive_offset(recs.len() as u64);
     let mut buf = Vec::with_capacity(recs.len() * REC_LEN);
     for r in &recs {

@@ -203,13 +203,10 @@ pub fn packing(n: usize, seed: u64) -> Packing {
 }
 
 pub fn write_packing(path: &std::path::Path, p: &Packing) {
-    let mut s = String::from("# swell-hpc packing: x y z r [m], one grain per line, in grain-id order\n");
+    let pos: Vec<Vector3<f64>> = p.grains.iter().map(|g| Vector3::new(g.pos[0], g.pos[1], g.pos[2])).collect();
+    let radius: Vec<f64> = p.grains.iter().map(|g| g.radius).collect();
     let w = p.walls;
-    s += &format!("# box {:?} {:?} {:?} {:?} {:?} {:?}\n", w[0], w[2], w[4], w[1], w[3], w[5]);
-    for g in &p.grains {
-        s += &format!("{:?} {:?} {:?} {:?}\n", g.pos[0], g.pos[1], g.pos[2], g.radius);
-    }
-    std::fs::write(path, s).unwrap();
+    swell_hpc::io::packing_txt::write(path, &pos, &radius, ([w[0], w[2], w[4]], [w[1], w[3], w[5]])).unwrap();
 }
 
 
