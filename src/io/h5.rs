@@ -203,12 +203,8 @@ impl RunFile {
                 ds.write_slice(&a, s![rows.clone(), ..]).map_err(&h)?;
             }
         }
-        self.file.flush().map_err(&h)?;
         self.snapshots.push(SnapshotInfo { group: name, step, time, count: total });
-        if comm.is_root() {
-            xdmf::write_grains(&xdmf::sidecar_path(&self.path), &self.path, &self.snapshots, self.pores.as_ref())?;
-        }
-        Ok(())
+        self.flush_and_refresh_sidecar(comm)
     }
 }
 
@@ -219,67 +215,69 @@ impl RunFile {
     pub fn write_pores(&mut self, a: &crate::pore::Assembly, mesh: bool, comm: &Comm) -> Result<(), IoError> {
         let h = self.err();
         let grp = self.file.create_group("pores").map_err(&h)?;
-        let nu = a.total_units as usize;
-        let nt = a.total_throats as usize;
+        let (nu, nt, nc) = (a.total_units as usize, a.total_throats as usize, a.total_cells as usize);
         let own = &a.units[..a.owned_units];
-        let u0 = own.first().map_or(0, |u| u.gid as usize);
-        let urows = u0..u0 + own.len();
-        let f1 = |name: &str, n: usize, vals: Vec<f64>, rows: std::ops::Range<usize>| -> Result<(), IoError> {
-            let ds = grp.new_dataset::<f64>().shape(n).create(name).map_err(&h)?;
-            if !rows.is_empty() {
-                ds.write_slice(&vals, rows).map_err(&h)?;
-            }
-            Ok(())
-        };
-        let fk = |name: &str, n: usize, k: usize, vals: Vec<f64>, rows: std::ops::Range<usize>| -> Result<(), IoError> {
-            let ds = grp.new_dataset::<f64>().shape((n, k)).create(name).map_err(&h)?;
-            if !rows.is_empty() {
-                let arr = Array2::from_shape_vec((rows.len(), k), vals).expect("pores shape");
-                ds.write_slice(&arr, s![rows, ..]).map_err(&h)?;
-            }
-            Ok(())
-        };
-        fk("unit_position", nu, 3, own.iter().flat_map(|u| u.position).collect(), urows.clone())?;
-        f1("unit_volume", nu, own.iter().map(|u| u.volume).collect(), urows.clone())?;
-        f1("unit_cells", nu, own.iter().map(|u| u.cells as f64).collect(), urows.clone())?;
-        f1("unit_n", nu, own.iter().map(|u| u.n as f64).collect(), urows.clone())?;
-        f1("unit_body_radius", nu, own.iter().map(|u| u.body_radius).collect(), urows.clone())?;
-        f1("unit_threshold_pressure", nu, own.iter().map(|u| u.threshold_pressure).collect(), urows.clone())?;
-        f1("unit_threshold_saturation", nu, own.iter().map(|u| u.threshold_saturation).collect(), urows.clone())?;
-        f1("unit_walls", nu, own.iter().map(|u| u.walls as f64).collect(), urows.clone())?;
-        fk("unit_wall_area", nu, 6, own.iter().flat_map(|u| u.wall_area).collect(), urows)?;
+        let urows = a.owned_unit_rows();
+        let unit = |name: &str, k: usize, vals: Vec<f64>| write_rows(&grp, name, nu, k, &vals, urows.clone(), &h);
+        unit("unit_position", 3, own.iter().flat_map(|u| u.position).collect())?;
+        unit("unit_volume", 1, own.iter().map(|u| u.volume).collect())?;
+        unit("unit_cells", 1, own.iter().map(|u| u.cells as f64).collect())?;
+        unit("unit_n", 1, own.iter().map(|u| u.n as f64).collect())?;
+        unit("unit_body_radius", 1, own.iter().map(|u| u.body_radius).collect())?;
+        unit("unit_threshold_pressure", 1, own.iter().map(|u| u.threshold_pressure).collect())?;
+        unit("unit_threshold_saturation", 1, own.iter().map(|u| u.threshold_saturation).collect())?;
+        unit("unit_walls", 1, own.iter().map(|u| u.walls as f64).collect())?;
+        unit("unit_wall_area", 6, own.iter().flat_map(|u| u.wall_area).collect())?;
         let ot = &a.throats[..a.owned_throats];
         let t0 = a.first_throat as usize;
         let trows = t0..t0 + ot.len();
-        fk("throat_units", nt, 2, ot.iter().flat_map(|t| t.units.map(|u| u as f64)).collect(), trows.clone())?;
-        f1("throat_radius", nt, ot.iter().map(|t| t.radius).collect(), trows.clone())?;
-        f1("throat_entry_pressure", nt, ot.iter().map(|t| t.entry_pressure).collect(), trows.clone())?;
-        f1("throat_fluid_area", nt, ot.iter().map(|t| t.fluid_area).collect(), trows.clone())?;
-        f1("throat_conductance_factor", nt, ot.iter().map(|t| t.conductance_factor).collect(), trows.clone())?;
-        f1("throat_facets", nt, ot.iter().map(|t| t.facets as f64).collect(), trows)?;
-        let nc = a.total_cells as usize;
+        let throat = |name: &str, k: usize, vals: Vec<f64>| write_rows(&grp, name, nt, k, &vals, trows.clone(), &h);
+        throat("throat_units", 2, ot.iter().flat_map(|t| t.units.map(|u| u as f64)).collect())?;
+        throat("throat_radius", 1, ot.iter().map(|t| t.radius).collect())?;
+        throat("throat_entry_pressure", 1, ot.iter().map(|t| t.entry_pressure).collect())?;
+        throat("throat_fluid_area", 1, ot.iter().map(|t| t.fluid_area).collect())?;
+        throat("throat_conductance_factor", 1, ot.iter().map(|t| t.conductance_factor).collect())?;
+        throat("throat_facets", 1, ot.iter().map(|t| t.facets as f64).collect())?;
         if mesh {
-            let c0 = a.first_cell as usize;
-            let crows = c0..c0 + a.owned_cells.len();
-            let vrows = 4 * c0..4 * (c0 + a.owned_cells.len());
-            fk("cell_vertices", 4 * nc, 3, a.owned_cell_vertices.iter().flatten().copied().collect(), vrows)?;
-            let conn: Vec<u64> = (4 * c0 as u64..4 * (c0 + a.owned_cells.len()) as u64).collect();
-            let ds = grp.new_dataset::<u64>().shape((nc, 4)).create("cell_connectivity").map_err(&h)?;
-            if !crows.is_empty() {
-                let arr = Array2::from_shape_vec((crows.len(), 4), conn).expect("cells shape");
-                ds.write_slice(&arr, s![crows.clone(), ..]).map_err(&h)?;
-            }
-            f1("cell_void_volume", nc, a.owned_cells.iter().map(|c| c.void_volume).collect(), crows.clone())?;
-            f1("cell_tet_volume", nc, a.owned_cells.iter().map(|c| c.tet_volume).collect(), crows)?;
+            let (c0, oc) = (a.first_cell as usize, a.owned_cells.len());
+            let crows = c0..c0 + oc;
+            let vertices: Vec<f64> = a.owned_cell_vertices.iter().flatten().copied().collect();
+            write_rows(&grp, "cell_vertices", 4 * nc, 3, &vertices, 4 * c0..4 * (c0 + oc), &h)?;
+            let conn: Vec<u64> = (4 * c0 as u64..4 * (c0 + oc) as u64).collect();
+            write_rows(&grp, "cell_connectivity", nc, 4, &conn, crows.clone(), &h)?;
+            let cell = |name: &str, vals: Vec<f64>| write_rows(&grp, name, nc, 1, &vals, crows.clone(), &h);
+            cell("cell_void_volume", a.owned_cells.iter().map(|c| c.void_volume).collect())?;
+            cell("cell_tet_volume", a.owned_cells.iter().map(|c| c.tet_volume).collect())?;
             // The cell-to-unit map lives on rank 0 with the network.
-            let unit = a.network.as_ref().map(|n| n.unit_of.iter().map(|&u| if u == u32::MAX { -1.0 } else { u as f64 }).collect::<Vec<f64>>());
-            let ds = grp.new_dataset::<f64>().shape(nc).create("cell_unit").map_err(&h)?;
-            if let Some(u) = unit {
-                ds.write_slice(&u, 0..nc).map_err(&h)?;
-            }
+            let unit_of: Vec<f64> = a
+                .network
+                .as_ref()
+                .map_or(Vec::new(), |n| n.unit_of.iter().map(|&u| if u == u32::MAX { -1.0 } else { u as f64 }).collect());
+            let rows = if a.network.is_some() { 0..nc } else { 0..0 };
+            write_rows(&grp, "cell_unit", nc, 1, &unit_of, rows, &h)?;
         }
-        self.file.flush().map_err(&h)?;
         self.pores = Some(xdmf::PoresInfo { units: nu, cells: if mesh { nc } else { 0 }, pressure: false });
+        self.flush_and_refresh_sidecar(comm)
+    }
+
+    /// Writes the pressure of every owned pore unit to `/flow/pressure` (and `/flow/excluded`, 1 for
+    /// units left out of the system). Collective.
+    pub fn write_flow(&mut self, a: &crate::pore::Assembly, pressure: &[f64], excluded: &[bool], comm: &Comm) -> Result<(), IoError> {
+        let h = self.err();
+        let grp = self.file.create_group("flow").map_err(&h)?;
+        let (n, rows) = (a.total_units as usize, a.owned_unit_rows());
+        write_rows(&grp, "pressure", n, 1, pressure, rows.clone(), &h)?;
+        let e: Vec<f64> = excluded.iter().map(|&x| x as u8 as f64).collect();
+        write_rows(&grp, "excluded", n, 1, &e, rows, &h)?;
+        if let Some(p) = self.pores.as_mut() {
+            p.pressure = true;
+        }
+        self.flush_and_refresh_sidecar(comm)
+    }
+
+    /// Flushes the file and rewrites the XDMF sidecar (rank 0) for everything written so far.
+    fn flush_and_refresh_sidecar(&self, comm: &Comm) -> Result<(), IoError> {
+        self.file.flush().map_err(self.err())?;
         if comm.is_root() {
             xdmf::write_grains(&xdmf::sidecar_path(&self.path), &self.path, &self.snapshots, self.pores.as_ref())?;
         }
@@ -287,32 +285,30 @@ impl RunFile {
     }
 }
 
-impl RunFile {
-    /// Writes the pressure of every owned pore unit to `/flow/pressure` (and `/flow/excluded`, 1 for
-    /// units left out of the system). Collective.
-    pub fn write_flow(&mut self, a: &crate::pore::Assembly, pressure: &[f64], excluded: &[bool], comm: &Comm) -> Result<(), IoError> {
-        let h = self.err();
-        let grp = self.file.create_group("flow").map_err(&h)?;
-        let n = a.total_units as usize;
-        let own = &a.units[..a.owned_units];
-        let u0 = own.first().map_or(0, |u| u.gid as usize);
-        let rows = u0..u0 + own.len();
-        let ds = grp.new_dataset::<f64>().shape(n).create("pressure").map_err(&h)?;
-        let de = grp.new_dataset::<f64>().shape(n).create("excluded").map_err(&h)?;
+/// Creates a dataset of `n` rows (1-D when `k` = 1, else `k` columns) in `grp` and writes this
+/// rank's `rows` of it from `vals` (row-major). Collective for the creation.
+fn write_rows<T: hdf5::H5Type + Clone>(
+    grp: &hdf5::Group,
+    name: &str,
+    n: usize,
+    k: usize,
+    vals: &[T],
+    rows: std::ops::Range<usize>,
+    h: &impl Fn(hdf5::Error) -> IoError,
+) -> Result<(), IoError> {
+    if k == 1 {
+        let ds = grp.new_dataset::<T>().shape(n).create(name).map_err(h)?;
         if !rows.is_empty() {
-            ds.write_slice(pressure, rows.clone()).map_err(&h)?;
-            let e: Vec<f64> = excluded.iter().map(|&x| x as u8 as f64).collect();
-            de.write_slice(&e, rows).map_err(&h)?;
+            ds.write_slice(vals, rows).map_err(h)?;
         }
-        self.file.flush().map_err(&h)?;
-        if let Some(p) = self.pores.as_mut() {
-            p.pressure = true;
+    } else {
+        let ds = grp.new_dataset::<T>().shape((n, k)).create(name).map_err(h)?;
+        if !rows.is_empty() {
+            let arr = Array2::from_shape_vec((rows.len(), k), vals.to_vec()).expect("rows x columns values");
+            ds.write_slice(&arr, s![rows, ..]).map_err(h)?;
         }
-        if comm.is_root() {
-            xdmf::write_grains(&xdmf::sidecar_path(&self.path), &self.path, &self.snapshots, self.pores.as_ref())?;
-        }
-        Ok(())
     }
+    Ok(())
 }
 
 /// Splits local indices sorted by id into runs of consecutive ids.

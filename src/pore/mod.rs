@@ -77,6 +77,15 @@ pub struct Assembly {
     pub total_throats: u64,
 }
 
+impl Assembly {
+    /// Global ids (= rows of the unit datasets and of the pressure system) of the units this rank
+    /// owns.
+    pub fn owned_unit_rows(&self) -> std::ops::Range<usize> {
+        let lo = self.units.first().filter(|_| self.owned_units > 0).map_or(0, |u| u.gid as usize);
+        lo..lo + self.owned_units
+    }
+}
+
 const UNIT_LEN: usize = 20;
 const THROAT_LEN: usize = 7;
 
