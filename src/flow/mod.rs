@@ -153,8 +153,7 @@ pub fn solve_saturated(a: &Assembly, walls: &[f64; 6], solid_surface: f64, f: &F
         .map(|((y, u), &e)| if e { 0.0 } else { y / scale[u.gid as usize].sqrt() })
         .collect();
     // Every unit's pressure on every rank, in global order (ranks own contiguous ranges).
-    let mut all_p: Vec<f64> = comm.gather_to_root(&pressure).concat();
-    comm.broadcast_f64(&mut all_p);
+    let all_p = comm.all_gather_concat(&pressure);
     let wall_flux = wall_fluxes(&units, &bc, &k, &all_p, comm);
     let max_imbalance = imbalance(&units, &bc, &k, &all_p, &is_floating, &wall_flux, comm);
     Ok(SaturatedFlow {
@@ -296,8 +295,7 @@ fn assemble(
             *d = 1.0;
         }
     }
-    let mut all_d: Vec<f64> = comm.gather_to_root(&diag).concat();
-    comm.broadcast_f64(&mut all_d);
+    let all_d = comm.all_gather_concat(&diag);
     let sq = |g: u64| all_d[g as usize].sqrt();
     let mut m = DistMatrix::builder(part);
     let mut rhs = vec![0.0; owned.len()];

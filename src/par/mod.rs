@@ -230,6 +230,13 @@ impl Comm {
         root.broadcast_into(&mut data[..]);
     }
 
+    /// Every rank's `mine`, concatenated in rank order, on every rank (collective).
+    pub fn all_gather_concat(&self, mine: &[f64]) -> Vec<f64> {
+        let mut all = self.gather_to_root(mine).concat();
+        self.broadcast_f64(&mut all);
+        all
+    }
+
     pub fn barrier(&self) {
         if let Some(w) = &self.world {
             w.barrier();
