@@ -104,7 +104,9 @@ impl<'a> Units<'a> {
     fn new(a: &'a Assembly, comm: &Comm) -> Self {
         let index = a.units.iter().enumerate().map(|(i, u)| (u.gid, i)).collect();
         let owned = &a.units[..a.owned_units];
-        let lo = owned.first().map_or_else(|| comm.exclusive_offset(0), |u| u.gid);
+        // Collective on every rank (a rank may own no unit); units have contiguous ids in rank order.
+        let lo = comm.exclusive_offset(owned.len() as u64);
+        debug_assert!(owned.first().is_none_or(|u| u.gid == lo));
         Self { a, index, lo, n: owned.len() }
     }
     fn get(&self, g: u64) -> &crate::pore::PoreUnit {
