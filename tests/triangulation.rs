@@ -14,19 +14,6 @@ fn random_points(n: usize, seed: u64) -> Vec<[f64; 3]> {
     (0..n).map(|_| [rng.gen(), rng.gen(), rng.gen()]).collect()
 }
 
-fn sorted_cells(t: &Triangulation) -> Vec<[u32; 4]> {
-    let mut c: Vec<[u32; 4]> = t
-        .finite_cells()
-        .map(|c| {
-            let mut v = t.cell(c);
-            v.sort_unstable();
-            v
-        })
-        .collect();
-    c.sort_unstable();
-    c
-}
-
 fn volume_sum(t: &Triangulation) -> f64 {
     t.finite_cells()
         .map(|c| {
@@ -70,7 +57,7 @@ fn same_cells_as_tetgen_on_random_points() {
         theirs.sort_unstable();
         println!("{n} random points: {} cells here, {} cells in TetGen", inv.finite_cells, theirs.len());
         assert_eq!(inv.finite_cells, theirs.len());
-        assert_eq!(sorted_cells(&t), theirs, "the cells themselves agree");
+        assert_eq!(t.canonical_cells(), theirs, "the cells themselves agree");
     }
 }
 
@@ -87,7 +74,7 @@ fn polydisperse_weights_hide_points_and_stay_regular() {
     assert!(inv.hidden > 0 && inv.hidden < n / 10, "hidden points: {}", inv.hidden);
     // Insertion order does not change the regular triangulation.
     let t2 = Triangulation::build(&pts, &w, 77).unwrap();
-    assert_eq!(sorted_cells(&t), sorted_cells(&t2));
+    assert_eq!(t.canonical_cells(), t2.canonical_cells());
     // Hull volume of random points in the unit cube: the cells tile it, whatever the weights.
     let t0 = Triangulation::build(&pts, &vec![0.0; n], 5).unwrap();
     let (v, v0) = (volume_sum(&t), volume_sum(&t0));

@@ -266,11 +266,7 @@ pub fn owned_cells(
     let cells: Vec<u32> = tri.finite_cells().collect();
     // Canonical vertex order of a cell: ascending global id (= ascending local index, the point set
     // being sorted by global id).
-    let canon = |c: u32| {
-        let mut v = tri.cell(c);
-        v.sort_unstable();
-        v
-    };
+    let canon = |c: u32| tri.sorted_cell(c);
     let refc = |v: &[u32; 4]| {
         let x = |k: usize| ps.pos[v[k] as usize][axis];
         ((x(0) + x(1)) + (x(2) + x(3))) * 0.25

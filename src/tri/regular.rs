@@ -169,6 +169,21 @@ impl Triangulation {
         self.cells[c as usize]
     }
 
+    /// Vertices of cell `c` in ascending order (a key that does not depend on orientation or storage).
+    pub fn sorted_cell(&self, c: u32) -> [u32; 4] {
+        let mut v = self.cells[c as usize];
+        v.sort_unstable();
+        v
+    }
+
+    /// Every live finite cell as its sorted vertices, in ascending order: the triangulation as a
+    /// set, for comparing triangulations.
+    pub fn canonical_cells(&self) -> Vec<[u32; 4]> {
+        let mut c: Vec<[u32; 4]> = self.finite_cells().map(|c| self.sorted_cell(c)).collect();
+        c.sort_unstable();
+        c
+    }
+
     /// Neighbours of cell `c`; neighbour i is across the facet opposite vertex i.
     pub fn neighbours(&self, c: u32) -> [u32; 4] {
         self.nbr[c as usize]
@@ -607,19 +622,7 @@ mod tests {
         assert_eq!(inv.vertices + inv.hidden, 2000);
         // Insertion order does not change the result.
         let t2 = Triangulation::build(&pts, &w, 99).unwrap();
-        let cells = |t: &Triangulation| {
-            let mut c: Vec<[u32; 4]> = t
-                .finite_cells()
-                .map(|c| {
-                    let mut v = t.cell(c);
-                    v.sort_unstable();
-                    v
-                })
-                .collect();
-            c.sort_unstable();
-            c
-        };
-        assert_eq!(cells(&t), cells(&t2));
+        assert_eq!(t.canonical_cells(), t2.canonical_cells());
     }
 
     #[test]
