@@ -58,11 +58,12 @@ pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo], pores: Optio
     s.push_str("  </Grid>\n");
     if let Some(p) = pores {
         let n = p.units;
-        let attr = |s: &mut String, name: &str, ds: &str| {
+        // One scalar attribute: `center` Node or Cell, `len` values at `path` in the file.
+        let attr = |s: &mut String, name: &str, center: &str, len: usize, path: &str| {
             let _ = write!(
                 s,
-                "   <Attribute Name=\"{name}\" AttributeType=\"Scalar\" Center=\"Node\">\n\
-                 \x20   <DataItem Dimensions=\"{n}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/pores/{ds}</DataItem>\n\
+                "   <Attribute Name=\"{name}\" AttributeType=\"Scalar\" Center=\"{center}\">\n\
+                 \x20   <DataItem Dimensions=\"{len}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:{path}</DataItem>\n\
                  \x20  </Attribute>\n"
             );
         };
@@ -75,15 +76,10 @@ pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo], pores: Optio
              \x20  </Geometry>\n"
         );
         for (name, ds) in [("volume", "unit_volume"), ("n", "unit_n"), ("body_radius", "unit_body_radius"), ("threshold_pressure", "unit_threshold_pressure"), ("cells", "unit_cells")] {
-            attr(&mut s, name, ds);
+            attr(&mut s, name, "Node", n, &format!("/pores/{ds}"));
         }
         if p.pressure {
-            let _ = write!(
-                s,
-                "   <Attribute Name=\"pressure\" AttributeType=\"Scalar\" Center=\"Node\">\n\
-                 \x20   <DataItem Dimensions=\"{n}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/flow/pressure</DataItem>\n\
-                 \x20  </Attribute>\n"
-            );
+            attr(&mut s, "pressure", "Node", n, "/flow/pressure");
         }
         s.push_str("  </Grid>\n");
         if p.cells > 0 {
@@ -100,12 +96,7 @@ pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo], pores: Optio
                 v = 4 * c
             );
             for (name, ds) in [("void_volume", "cell_void_volume"), ("unit", "cell_unit")] {
-                let _ = write!(
-                    s,
-                    "   <Attribute Name=\"{name}\" AttributeType=\"Scalar\" Center=\"Cell\">\n\
-                     \x20   <DataItem Dimensions=\"{c}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/pores/{ds}</DataItem>\n\
-                     \x20  </Attribute>\n"
-                );
+                attr(&mut s, name, "Cell", c, &format!("/pores/{ds}"));
             }
             s.push_str("  </Grid>\n");
         }
