@@ -84,6 +84,12 @@ pub struct Permeability {
     pub pressure_drop_pa: f64,
 }
 
+/// Kozeny-Carman permeability [m^2] of a packing of spheres of diameter `d` [m] at `porosity` n:
+/// K = d^2 n^3 / (180 (1 - n)^2) (Carman 1937, Kozeny constant 5 with specific surface 6 / d).
+pub fn kozeny_carman(d: f64, porosity: f64) -> f64 {
+    d * d * porosity.powi(3) / (180.0 * (1.0 - porosity).powi(2))
+}
+
 fn imposed(bc: &[WallFlow; 6], walls: u8) -> Option<f64> {
     (0..6).find(|&w| walls & (1 << w) != 0 && matches!(bc[w], WallFlow::Pressure { .. })).map(|w| match bc[w] {
         WallFlow::Pressure { value } => value,
@@ -405,4 +411,14 @@ fn permeability(bc: &[WallFlow; 6], walls: &[f64; 6], mu: f64, wall_flux: &[f64;
             pressure_drop_pa: dp,
         })
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn kozeny_carman_hand_value() {
+        // d = 460 um, n = 0.38: 2.116e-7 * 0.054872 / (180 * 0.3844) = 1.678e-10 m^2 (spec 9.7: 1.7e-10).
+        let k = super::kozeny_carman(460e-6, 0.38);
+        assert!((k / 1.6781e-10 - 1.0).abs() < 1e-4, "{k}");
+    }
 }

@@ -41,7 +41,7 @@ pub enum SimError {
 }
 
 /// The saturated solve's figures for `summary.json`, with the Kozeny-Carman estimate
-/// K_KC = d^2 phi^3 / (180 (1 - phi)^2) for the mean grain diameter d and the network porosity phi.
+/// ([`crate::flow::kozeny_carman`]) for the mean grain diameter and the network porosity phi.
 fn flow_summary(s: &mut Summary, f: &crate::flow::SaturatedFlow, method: &str, d_mean: f64, phi: f64) {
     s.set("flow_units", f.units);
     s.set("flow_excluded_units", f.excluded_units);
@@ -64,7 +64,7 @@ fn flow_summary(s: &mut Summary, f: &crate::flow::SaturatedFlow, method: &str, d
         s.set("flow_rate_m3_s", p.flow_rate_m3_s);
         s.set("inflow_m3_s", p.inflow_m3_s);
         s.set("permeability_detail", p);
-        s.set("kozeny_carman_m2", d_mean * d_mean * phi.powi(3) / (180.0 * (1.0 - phi).powi(2)));
+        s.set("kozeny_carman_m2", crate::flow::kozeny_carman(d_mean, phi));
     }
 }
 
