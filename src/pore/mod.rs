@@ -60,7 +60,8 @@ pub struct Assembly {
     pub throats: Vec<Throat>,
     /// This rank's owned cell records, in global cell order.
     pub owned_cells: Vec<CellRec>,
-    /// Vertex coordinates of the owned cells, 4 per cell, canonical order [m].
+    /// Vertex coordinates of the owned cells, 4 per cell, canonical order [m] (only with
+    /// `pores.write_mesh`).
     pub owned_cell_vertices: Vec<[f64; 3]>,
     /// Global id of this rank's first owned cell.
     pub first_cell: u64,
@@ -169,9 +170,12 @@ pub fn build(owned: &[GrainPoint], walls: &[f64; 6], slabs: &Slabs, s: &PoresSec
         return Err(PoreError::HaloTooThin { cells: bad[0] as usize, halo_diameters: s.halo_diameters });
     }
     recs.sort_by(|a, b| a.refc.total_cmp(&b.refc).then(a.key.cmp(&b.key)));
-    let gid_index: rustc_hash::FxHashMap<u64, u32> = ps.gid.iter().enumerate().map(|(i, &g)| (g, i as u32)).collect();
-    let owned_cell_vertices: Vec<[f64; 3]> =
-        recs.iter().flat_map(|r| r.key.map(|g| ps.pos[gid_index[&g] as usize])).collect();
+    // Vertex coordinates only for the mesh output (the point set is sorted by global id).
+    let owned_cell_vertices: Vec<[f64; 3]> = if s.write_mesh {
+        recs.iter().flat_map(|r| r.key.map(|g| ps.pos[ps.gid.binary_search(&g).expect("cell vertex in the point set")])).collect()
+    } else {
+        Vec::new()
+    };
     let first_cell = comm.exclusive_offset(recs.len() as u64);
     let mut buf = Vec::with_capacity(recs.len() * REC_LEN);
     for r in &recs {
