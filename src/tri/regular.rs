@@ -20,7 +20,7 @@ fn init_predicates() {
     INIT.call_once(gp::initialize);
 }
 
-#[derive(Debug, Error, PartialEq)]
+#[derive(Debug, Clone, Copy, Error, PartialEq)]
 pub enum TriError {
     #[error("triangulation needs at least 4 points that are not coplanar (got {points} points)")]
     Degenerate { points: usize },
@@ -237,15 +237,14 @@ impl Triangulation {
     /// Finds four affinely independent points, in insertion order, and makes the first cells.
     fn initial_simplex(&mut self, order: &[u32]) -> Result<[u32; 4], TriError> {
         let err = TriError::Degenerate { points: self.pts.len() };
-        let mut it = order.iter().copied();
-        let a = it.next().ok_or(err.clone_err())?;
+        let a = order.first().copied().ok_or(err)?;
         let pa = self.pts[a as usize];
-        let b = order.iter().copied().find(|&i| self.pts[i as usize] != pa).ok_or(err.clone_err())?;
+        let b = order.iter().copied().find(|&i| self.pts[i as usize] != pa).ok_or(err)?;
         let c = order
             .iter()
             .copied()
             .find(|&i| !gp::points_are_colinear_3d(&pa, &self.pts[b as usize], &self.pts[i as usize]))
-            .ok_or(err.clone_err())?;
+            .ok_or(err)?;
         let (d, o) = order
             .iter()
             .copied()
@@ -575,16 +574,6 @@ impl Triangulation {
     pub fn count_non_regular(&self) -> usize {
         let r = self.check_invariants();
         r.bad_orientation + r.non_regular / 2
-    }
-}
-
-impl TriError {
-    fn clone_err(&self) -> TriError {
-        match self {
-            TriError::Degenerate { points } => TriError::Degenerate { points: *points },
-            TriError::Length { points, weights } => TriError::Length { points: *points, weights: *weights },
-            TriError::NonFinite { index } => TriError::NonFinite { index: *index },
-        }
     }
 }
 
