@@ -4,7 +4,7 @@
 #   jobs/install-deps.sh          build dependencies (MPI, HDF5 parallel, hypre, clang for bindgen)
 #   jobs/install-deps.sh --peers  also the peer codes used by the benchmarks (yade, lammps)
 set -euo pipefail
-pkgs=(libopenmpi-dev openmpi-bin libhdf5-openmpi-dev libhypre-dev libclang-dev pkg-config cmake)
+pkgs=(libopenmpi-dev openmpi-bin libhdf5-openmpi-dev libhypre-dev libclang-dev pkg-config cmake g++)
 if [[ "${1:-}" == "--peers" ]]; then pkgs+=(yade lammps); fi
 missing=()
 for p in "${pkgs[@]}"; do
