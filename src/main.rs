@@ -225,6 +225,18 @@ fn fmt_duration(s: f64) -> String {
 
 fn print_progress(p: &Progress) {
     let eta = p.eta.map_or("--:--:--".to_string(), fmt_duration);
+    if let Some((sw, dt)) = p.flow {
+        eprintln!(
+            "step {:>9}  t = {:.4e} s  Sw {:.4}  dt {:.3e} s  elapsed {}  ETA(end time) {}",
+            p.step,
+            p.time,
+            sw,
+            dt,
+            fmt_duration(p.elapsed),
+            eta
+        );
+        return;
+    }
     eprintln!(
         "step {:>9}  t = {:.4e} s  porosity {:.4}  unbalanced {:.3e}  [{}]  elapsed {}  ETA(cap) {}",
         p.step,

@@ -15,8 +15,8 @@ fn case(dir: &std::path::Path, name: &str, packing: &std::path::Path, flow: &str
     common::rigid_case(dir, name, packing, "halo_diameters = 3", &format!("[flow]\nfloating = \"exclude\"\n{flow}"))
 }
 
-const PERMEAMETER: &str = r#"walls.z_min = { kind = "pressure", value = 10.0 }
-walls.z_max = { kind = "pressure", value = 0.0 }"#;
+const PERMEAMETER: &str = r#"walls.z_min = { kind = "water", pressure = 10.0 }
+walls.z_max = { kind = "water", pressure = 0.0 }"#;
 
 fn summary(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()

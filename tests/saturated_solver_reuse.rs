@@ -9,8 +9,8 @@ mod common;
 
 use common::packing;
 
-const PERMEAMETER: &str = r#"walls.z_min = { kind = "pressure", value = 10.0 }
-walls.z_max = { kind = "pressure", value = 0.0 }"#;
+const PERMEAMETER: &str = r#"walls.z_min = { kind = "water", pressure = 10.0 }
+walls.z_max = { kind = "water", pressure = 0.0 }"#;
 
 /// MPI once for the in-process solves of this file (hypre needs it, also on one rank).
 fn mpi_once() {

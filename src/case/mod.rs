@@ -40,14 +40,29 @@ pub struct Case {
     pub flow: Option<FlowSection>,
 }
 
-/// Flow condition of one wall.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// Flow condition of one wall (docs/method.md §9.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum WallFlow {
-    /// Impermeable (default).
+    /// Impermeable to water and air (default).
     NoFlow,
-    /// Water pressure imposed on the pore units touching the wall \[Pa\].
-    Pressure { value: f64 },
+    /// A water reservoir behind a water-wet membrane: the units touching the wall hold the
+    /// reservoir's water pressure and never let air through. Either a constant `pressure` [Pa] or a
+    /// `table` of (time [s], pressure [Pa]) rows, interpolated linearly and held constant beyond
+    /// its ends.
+    Water {
+        #[serde(default)]
+        pressure: Option<f64>,
+        #[serde(default)]
+        table: Option<Vec<[f64; 2]>>,
+    },
+    /// An air reservoir at `pressure` [Pa] (default 0, the reference of every water pressure): air
+    /// enters a unit touching the wall when the capillary pressure exceeds the unit's threshold
+    /// pressure. No water flows through the wall.
+    Air {
+        #[serde(default)]
+        pressure: f64,
+    },
 }
 
 impl Default for WallFlow {
@@ -56,8 +71,39 @@ impl Default for WallFlow {
     }
 }
 
+impl WallFlow {
+    /// Water pressure of a water reservoir at time `t` [Pa]; `None` for other walls.
+    pub fn water_pressure(&self, t: f64) -> Option<f64> {
+        match self {
+            WallFlow::Water { pressure: Some(p), .. } => Some(*p),
+            WallFlow::Water { table: Some(rows), .. } => Some(interpolate(rows, t)),
+            _ => None,
+        }
+    }
+
+    /// Air pressure of an air reservoir [Pa]; `None` for other walls.
+    pub fn air_pressure(&self) -> Option<f64> {
+        match self {
+            WallFlow::Air { pressure } => Some(*pressure),
+            _ => None,
+        }
+    }
+}
+
+/// Linear interpolation in a table of (x, y) rows sorted by x, constant beyond its ends.
+pub fn interpolate(rows: &[[f64; 2]], x: f64) -> f64 {
+    match rows.iter().position(|r| r[0] > x) {
+        None => rows.last().map_or(0.0, |r| r[1]),
+        Some(0) => rows[0][1],
+        Some(k) => {
+            let (a, b) = (rows[k - 1], rows[k]);
+            a[1] + (b[1] - a[1]) * (x - a[0]) / (b[0] - a[0])
+        }
+    }
+}
+
 /// Flow conditions of the six walls.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FlowWalls {
     pub x_min: WallFlow,
@@ -70,7 +116,7 @@ pub struct FlowWalls {
 
 impl FlowWalls {
     pub fn as_array(&self) -> [WallFlow; 6] {
-        [self.x_min, self.x_max, self.y_min, self.y_max, self.z_min, self.z_max]
+        [self.x_min.clone(), self.x_max.clone(), self.y_min.clone(), self.y_max.clone(), self.z_min.clone(), self.z_max.clone()]
     }
 }
 
@@ -99,30 +145,180 @@ impl Default for ConductanceClamp {
     }
 }
 
-/// The saturated pressure solve on the pore units (Eq. 3), with hypre.
+/// Which flow model runs on the pore units (docs/method.md §7, §9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlowModel {
+    /// One steady single-phase solve (Eq. 3) at the end of the run: pressures, fluxes, permeability.
+    Saturated,
+    /// Quasi-static drainage by invasion percolation from the air reservoir (the limit
+    /// tau_flow << tau_abs of the paper's Fig. 5): the whole pc-S curve.
+    QuasiStatic,
+    /// Dynamic two-phase flow by IMPES (Eqs. 3-11), in time.
+    Dynamic,
+}
+
+/// How the dynamic model chooses its time step (docs/method.md §9.6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeStepRule {
+    /// Accuracy-controlled: a bound on each unit's saturation change and on the mismatch of its
+    /// pressure with its pc(s) curve per step, bounds never crossed (the step is redone shorter).
+    Accuracy,
+    /// The reference code's rule: the time until the next unit reaches a threshold (its threshold
+    /// saturation, empty, full), for comparison.
+    Reference,
+}
+
+/// The pc sequence of a quasi-static drainage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PcSteps {
+    /// `"events"`: the exact event-driven sequence, each invasion at the next lowest entry
+    /// pressure the air can reach.
+    Events(String),
+    /// A list of imposed capillary pressures [Pa], ascending; at each, every throat the air can
+    /// reach with a lower entry pressure is invaded.
+    List(Vec<f64>),
+}
+
+/// The quasi-static drainage (`flow.model = "quasi_static"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QuasiStaticSection {
+    /// The pc sequence: `"events"` (default) or a list of pressures [Pa].
+    pub steps: PcSteps,
+    /// A cluster of saturated units cut off from every water reservoir keeps its water (default
+    /// true).
+    pub trapping: bool,
+    /// Capillary pressure at which the drainage ends [Pa]; absent = after the last invasion the
+    /// air can make (the residual state).
+    pub pc_max: Option<f64>,
+}
+
+impl Default for QuasiStaticSection {
+    fn default() -> Self {
+        Self { steps: PcSteps::Events("events".into()), trapping: true, pc_max: None }
+    }
+}
+
+/// The dynamic two-phase flow (`flow.model = "dynamic"`, docs/method.md §9.3-§9.7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DynamicSection {
+    /// Time-step rule.
+    pub time_step: TimeStepRule,
+    /// Largest change of water in one unit in one step, over the larger of its void volume and
+    /// the mean void volume of the units [-]. Default 0.05.
+    pub max_saturation_change: f64,
+    /// Most Newton iterations (linear solves) of one step (docs/method.md §9.3): 1 is the
+    /// linearised IMPES of the paper's Eq. 9; more iterate the storage on each unit's pc(s) curve,
+    /// in the mass-conservative form of Celia et al. (1990), until the step's water balance closes
+    /// on the curves to `picard_tolerance`. Default 12; a step that does not converge is redone at
+    /// half the length.
+    pub max_picard_iterations: u32,
+    /// Convergence of the iteration: for every interface unit, the difference between the
+    /// saturation the fluxes leave in it and the saturation of its curve at the new pressure (the
+    /// residual of its water balance on the curve), or the pressure change over P_thr that would
+    /// close it, whichever is smaller [-]. Default 1e-3. The water itself is conserved whatever the
+    /// tolerance (flux form); the tolerance sets how far the fluxes may be from the curves.
+    pub picard_tolerance: f64,
+    /// First time step [s]. Default 1e-6.
+    pub initial_time_step: f64,
+    /// Largest time step [s]. Default 1e-2.
+    pub max_time_step: f64,
+    /// Smallest time step [s]: a step that would have to be shorter stops the run with an error
+    /// naming the unit. Default 1e-12.
+    pub min_time_step: f64,
+    /// Residual saturation floor s_min [-]: a unit that drains to it holds its remaining water
+    /// immobile and leaves the pressure system. Default 1e-3 (the reference code; the paper's text
+    /// says 1e-6).
+    pub residual_saturation: f64,
+    /// Floor of the film conductance, as a fraction of the throat's saturated conductance [-].
+    /// Default 1e-6.
+    pub film_floor: f64,
+    /// Steady state: the run ends when the global saturation changes by less than this per second
+    /// [1/s] in a step without events. Default 1e-4.
+    pub steady_rate: f64,
+    /// Cap on the number of flow steps. Default 10 000 000.
+    pub max_steps: u64,
+    /// Margin of the entry test [-]: a unit is invaded when p_air - p exceeds the entry pressure by
+    /// this fraction (docs/method.md §9.5). Default 1e-2: it keeps decisions clear of the solver's
+    /// round-off (the same on any rank count) and keeps a unit that a through-flow holds right at
+    /// its entry pressure from being invaded and refilled at every step. 0 = the bare test.
+    pub entry_margin: f64,
+    /// Reproduce the reference code's lag: the pressure of an interface unit is set from its
+    /// saturation of the previous step (docs/method.md §9.8). Default false.
+    pub legacy_pc_lag: bool,
+    /// Freeze each unit's threshold pressure at its initial value (the reference code). Default
+    /// false: pc(s) follows the unit's volume.
+    pub freeze_threshold_pressure: bool,
+    /// Give every saturated neighbour of a unit that drained to the floor an interface without an
+    /// entry test (a side rule of the reference code). Default false.
+    pub invade_neighbours_of_drained: bool,
+}
+
+impl Default for DynamicSection {
+    fn default() -> Self {
+        Self {
+            time_step: TimeStepRule::Accuracy,
+            max_saturation_change: 0.05,
+            max_picard_iterations: 12,
+            picard_tolerance: 1e-3,
+            initial_time_step: 1e-6,
+            max_time_step: 1e-2,
+            min_time_step: 1e-12,
+            residual_saturation: 1e-3,
+            film_floor: 1e-6,
+            steady_rate: 1e-4,
+            max_steps: 10_000_000,
+            entry_margin: 1e-2,
+            legacy_pc_lag: false,
+            freeze_threshold_pressure: false,
+            invade_neighbours_of_drained: false,
+        }
+    }
+}
+
+/// Flow on the pore units: the saturated solve, the quasi-static drainage or the dynamic
+/// two-phase flow, with hypre.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FlowSection {
+    /// The flow model. Default `"saturated"`.
+    pub model: FlowModel,
     /// Water viscosity mu [Pa s]; default 1e-3 (water at 20 C; the reference code's default is 1).
     pub viscosity: f64,
     /// Per-wall conditions; walls not given are impermeable.
     pub walls: FlowWalls,
+    /// Initial capillary pressure of the units touching an air reservoir [Pa] (two-phase models;
+    /// the rest of the packing starts saturated at the water pressure p_air - initial_pc).
+    /// Default 2500 Pa (the paper, Sect. 3.2).
+    pub initial_pc: f64,
     /// Clamp the throat conductances (off by default; `clamp = {}` gives the reference bounds).
     pub clamp: Option<ConductanceClamp>,
-    /// Units without a path to an imposed pressure.
+    /// Units without a path to an imposed pressure (saturated model).
     pub floating: FloatingClusters,
     /// Linear solver (hypre BoomerAMG-PCG by default; `method = { type = "direct" }` on one rank).
     pub solver: crate::linalg::SolverSettings,
+    /// The quasi-static drainage.
+    pub quasi_static: QuasiStaticSection,
+    /// The dynamic two-phase flow.
+    pub dynamic: DynamicSection,
 }
 
 impl Default for FlowSection {
     fn default() -> Self {
         Self {
+            model: FlowModel::Saturated,
             viscosity: 1e-3,
             walls: FlowWalls::default(),
+            initial_pc: 2500.0,
             clamp: None,
             floating: FloatingClusters::Error,
             solver: crate::linalg::SolverSettings::default(),
+            quasi_static: QuasiStaticSection::default(),
+            dynamic: DynamicSection::default(),
         }
     }
 }
@@ -552,6 +748,9 @@ pub struct OutputSection {
     pub snapshot_every: u64,
     /// Steps between time-series rows. Default 100.
     pub timeseries_every: u64,
+    /// Flow steps between snapshots of the per-unit flow state (pressure, saturation, phase);
+    /// 0 = first and last only. Default 0.
+    pub flow_snapshot_every: u64,
     /// Wall-clock seconds between progress lines on rank 0. Default 5 s.
     pub progress_interval_s: f64,
     /// Write the final packing as text (`packing.txt`, x y z r per line, SI).
@@ -564,6 +763,7 @@ impl Default for OutputSection {
             dir: PathBuf::from("out/case"),
             snapshot_every: 0,
             timeseries_every: 100,
+            flow_snapshot_every: 0,
             progress_interval_s: 5.0,
             final_packing: true,
         }

@@ -194,10 +194,83 @@ impl Case {
                 return Err(bad("flow", "present", "needs a [pores] section (the flow runs on the pore units)"));
             }
             positive("flow.viscosity", f.viscosity)?;
-            for (name, w) in ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"].iter().zip(f.walls.as_array()) {
-                if let crate::case::WallFlow::Pressure { value } = w {
-                    within(&format!("flow.walls.{name}.value"), value, true, "must be a finite pressure [Pa]")?;
+            use crate::case::{FlowModel, WallFlow};
+            let walls = f.walls.as_array();
+            for (name, w) in ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"].iter().zip(&walls) {
+                match w {
+                    WallFlow::Water { pressure, table } => match (pressure, table) {
+                        (Some(p), None) => within(&format!("flow.walls.{name}.pressure"), *p, true, "must be a finite pressure [Pa]")?,
+                        (None, Some(rows)) => {
+                            let key = format!("flow.walls.{name}.table");
+                            if rows.is_empty() {
+                                return Err(bad(&key, "[]", "needs at least one (time [s], pressure [Pa]) row"));
+                            }
+                            for (k, r) in rows.iter().enumerate() {
+                                if !(r[0].is_finite() && r[1].is_finite()) {
+                                    return Err(bad(&key, format!("row {k} = {r:?}"), "finite (time [s], pressure [Pa]) rows"));
+                                }
+                                if k > 0 && r[0] <= rows[k - 1][0] {
+                                    return Err(bad(&key, format!("row {k} at t = {}", r[0]), "times must increase from row to row"));
+                                }
+                            }
+                        }
+                        _ => return Err(bad(&format!("flow.walls.{name}"), "water", "needs exactly one of `pressure` (Pa) or `table` ((t, p) rows)")),
+                    },
+                    WallFlow::Air { pressure } => {
+                        within(&format!("flow.walls.{name}.pressure"), *pressure, true, "must be a finite pressure [Pa]")?;
+                        if f.model == FlowModel::Saturated {
+                            return Err(bad(&format!("flow.walls.{name}"), "air", "needs a two-phase model (flow.model = \"quasi_static\" or \"dynamic\")"));
+                        }
+                    }
+                    WallFlow::NoFlow => {}
                 }
+            }
+            let air: Vec<f64> = walls.iter().filter_map(|w| w.air_pressure()).collect();
+            if air.windows(2).any(|w| w[0] != w[1]) {
+                return Err(bad("flow.walls", format!("air pressures {air:?}"), "every air reservoir at one pressure (the air phase is not solved for)"));
+            }
+            if f.model != FlowModel::Saturated {
+                if self.run.max_steps > 0 {
+                    return Err(bad(
+                        "run.max_steps",
+                        self.run.max_steps,
+                        "0 with a two-phase flow model: two-phase flow runs on a rigid packing; the grains move with the swelling coupling",
+                    ));
+                }
+                if air.is_empty() {
+                    return Err(bad("flow.walls", "no air reservoir", "a two-phase model needs a wall with `kind = \"air\"`, where air enters"));
+                }
+                positive("flow.initial_pc", f.initial_pc)?;
+            }
+            let q = &f.quasi_static;
+            if let crate::case::PcSteps::Events(word) = &q.steps {
+                if word != "events" {
+                    return Err(bad("flow.quasi_static.steps", word, "\"events\" or a list of capillary pressures [Pa]"));
+                }
+            }
+            if let crate::case::PcSteps::List(pcs) = &q.steps {
+                if pcs.is_empty() || pcs.iter().any(|p| !(p.is_finite() && *p > 0.0)) || pcs.windows(2).any(|w| w[1] <= w[0]) {
+                    return Err(bad("flow.quasi_static.steps", format!("{pcs:?}"), "positive capillary pressures [Pa], ascending"));
+                }
+            }
+            if let Some(p) = q.pc_max {
+                positive("flow.quasi_static.pc_max", p)?;
+            }
+            let d = &f.dynamic;
+            within("flow.dynamic.max_saturation_change", d.max_saturation_change, d.max_saturation_change > 0.0 && d.max_saturation_change <= 0.5, "must be in (0, 0.5]")?;
+            if d.max_picard_iterations == 0 || d.max_picard_iterations > 100 {
+                return Err(bad("flow.dynamic.max_picard_iterations", d.max_picard_iterations, "must be in [1, 100]"));
+            }
+            within("flow.dynamic.picard_tolerance", d.picard_tolerance, d.picard_tolerance > 0.0 && d.picard_tolerance < 1.0, "must be in (0, 1)")?;
+            positive("flow.dynamic.initial_time_step", d.initial_time_step)?;
+            positive("flow.dynamic.min_time_step", d.min_time_step)?;
+            within("flow.dynamic.max_time_step", d.max_time_step, d.max_time_step >= d.initial_time_step && d.max_time_step >= d.min_time_step, "must be >= flow.dynamic.initial_time_step and >= flow.dynamic.min_time_step")?;
+            within("flow.dynamic.residual_saturation", d.residual_saturation, d.residual_saturation > 0.0 && d.residual_saturation < 0.5, "must be in (0, 0.5): the immobile water left in a drained unit")?;
+            within("flow.dynamic.film_floor", d.film_floor, d.film_floor >= 0.0 && d.film_floor <= 1.0, "must be in [0, 1] (a fraction of the saturated conductance)")?;
+            within("flow.dynamic.steady_rate", d.steady_rate, d.steady_rate > 0.0, "must be > 0 [1/s]")?;
+            within("flow.dynamic.entry_margin", d.entry_margin, (0.0..=1.0).contains(&d.entry_margin), "must be in [0, 1]")?;
+            if d.max_steps == 0 {
+                return Err(bad("flow.dynamic.max_steps", 0, "must be >= 1"));
             }
             if let Some(c) = &f.clamp {
                 within("flow.clamp.min", c.min, c.min >= 0.0, "must be >= 0")?;

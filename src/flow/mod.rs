@@ -33,13 +33,18 @@ use crate::linalg::LinalgError;
 use thiserror::Error;
 
 pub mod clusters;
+pub mod dynamic;
 pub mod network;
+pub mod quasi_static;
 pub mod saturated;
 pub mod system;
+pub mod two_phase;
 
 pub use network::FlowNetwork;
 pub use saturated::{solve_saturated, SaturatedFlow, SaturatedSolver};
 pub use system::{PressureSystem, SystemReport};
+pub use dynamic::{DynamicFlow, Sources};
+pub use two_phase::{Figures, Role, TwoPhase, UnitPhase, UnitState, WaterBook};
 
 #[derive(Debug, Error)]
 pub enum FlowError {
@@ -52,6 +57,21 @@ pub enum FlowError {
     FloatingCluster { units: usize, clusters: usize },
     #[error("no wall has an imposed pressure (`flow.walls`): the saturated system has no solution")]
     NoDirichlet,
+    #[error(
+        "pore unit {unit} touches both a water reservoir (flow.walls.{water}) and an air reservoir \
+         (flow.walls.{air}); give the two reservoirs walls that do not meet"
+    )]
+    ReservoirsMeet { unit: u64, water: &'static str, air: &'static str },
+    #[error(
+        "`flow.initial_pc` = {initial_pc} Pa is below the threshold pressure of every pore unit touching \
+         the air reservoir, so no air can enter; the lowest is {lowest:.6e} Pa: set flow.initial_pc above it"
+    )]
+    NoAirEntry { initial_pc: f64, lowest: f64 },
+    #[error(
+        "the flow step at t = {time:.6e} s would have to be shorter than {dt:.3e} s (flow.dynamic.min_time_step = \
+         {min:.3e} s) to keep pore unit {unit} within its bounds; raise the step floor or loosen the step control"
+    )]
+    StepTooShort { dt: f64, min: f64, unit: u64, time: f64 },
 }
 
 #[derive(Debug, Clone, Copy, serde::Serialize)]

@@ -37,10 +37,7 @@ pub struct SaturatedFlow {
 
 /// The imposed water pressure of a unit touching walls `walls`, if one of them has one \[Pa\].
 fn imposed(bc: &[WallFlow; 6], walls: WallMask) -> Option<f64> {
-    walls.iter().find_map(|w| match bc[w] {
-        WallFlow::Pressure { value } => Some(value),
-        WallFlow::NoFlow => None,
-    })
+    walls.iter().find_map(|w| bc[w].water_pressure(0.0))
 }
 
 /// The saturated solve as an object kept across calls: the network view and the pressure system
@@ -73,7 +70,7 @@ impl SaturatedSolver {
     pub fn solve(&mut self, a: &Assembly, walls: &WallPlanes, solid_surface: f64, f: &FlowSection, comm: &Comm) -> Result<SaturatedFlow, FlowError> {
         let t0 = std::time::Instant::now();
         let bc = f.walls.as_array();
-        if !bc.iter().any(|b| matches!(b, WallFlow::Pressure { .. })) {
+        if !bc.iter().any(|b| b.water_pressure(0.0).is_some()) {
             return Err(FlowError::NoDirichlet);
         }
         // The network view (its units carry the current geometry) and, on a new topology, a new
@@ -242,7 +239,7 @@ fn wall_fluxes(net: &FlowNetwork, bc: &[WallFlow; 6], k: &[f64], p: &[f64], comm
     for (e, &kv) in net.ends[..net.owned_throats].iter().zip(k) {
         let (u0, u1) = (&net.units[e[0]], &net.units[e[1]]);
         let q01 = kv * (p[e[0]] - p[e[1]]);
-        for w in (0..6).filter(|&w| matches!(bc[w], WallFlow::Pressure { .. })) {
+        for w in (0..6).filter(|&w| bc[w].water_pressure(0.0).is_some()) {
             let on = |u: &PoreUnit| imposed(bc, u.walls).is_some() && u.walls.contains(w);
             match (on(u0), on(u1)) {
                 (false, true) => flux[w].add(q01),
@@ -285,7 +282,7 @@ fn imbalance(net: &FlowNetwork, bc: &[WallFlow; 6], k: &[f64], p: &[f64], is_flo
 /// and the other walls are impermeable.
 fn permeability(bc: &[WallFlow; 6], walls: &WallPlanes, mu: f64, wall_flux: &[f64; 6]) -> Option<Permeability> {
     (0..3).find_map(|axis| {
-        let (WallFlow::Pressure { value: p0 }, WallFlow::Pressure { value: p1 }) = (bc[2 * axis], bc[2 * axis + 1]) else {
+        let (Some(p0), Some(p1)) = (bc[2 * axis].water_pressure(0.0), bc[2 * axis + 1].water_pressure(0.0)) else {
             return None;
         };
         let others = bc.iter().enumerate().filter(|(w, _)| w / 2 != axis).all(|(_, b)| matches!(b, WallFlow::NoFlow));

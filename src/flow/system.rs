@@ -62,6 +62,18 @@ impl PressureSystem {
         Ok(())
     }
 
+    /// The current matrix, if set.
+    pub fn matrix(&self) -> Option<&DistMatrix> {
+        self.matrix.as_ref()
+    }
+
+    /// Replaces the values of the current matrix (same pattern, CSR order) in place. Collective.
+    pub fn update_values(&mut self, vals: &[f64]) -> Result<(), FlowError> {
+        self.matrix.as_mut().expect("a matrix to update").update_values(vals)?;
+        self.in_place = true;
+        Ok(())
+    }
+
     /// Solves with right-hand side `b` from the initial guess `x0` (this rank's rows) and returns
     /// the solution of this rank's rows. Collective.
     pub fn solve(&mut self, b: &[f64], x0: &[f64]) -> Result<(Vec<f64>, SystemReport), FlowError> {
@@ -70,6 +82,11 @@ impl PressureSystem {
         self.x.set_local(x0)?;
         let solve = self.solver.solve(m, &self.rhs, &mut self.x)?;
         Ok((self.x.to_local()?, SystemReport { solve, matrix_in_place: self.in_place }))
+    }
+
+    /// Drops the AMG setup: the next solve builds a new one.
+    pub fn reset_setup(&mut self) {
+        self.solver.reset_setup();
     }
 
     /// The hypre context (for tests and other systems on the same ranks).

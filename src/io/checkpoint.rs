@@ -41,6 +41,8 @@ pub struct Meta {
     pub series: Vec<(String, u64)>,
     /// Snapshots already in the run file.
     pub snapshots: u64,
+    /// Flow snapshots already in the run file.
+    pub flow_snapshots: u64,
     /// Wall positions \[m\], velocities [m/s], forces \[N\], stiffnesses [N/m].
     pub walls: [[f64; 6]; 4],
 }
@@ -51,6 +53,36 @@ pub struct Restored {
     pub meta: Meta,
     pub grains: Grains,
     pub history: History,
+    /// The flow's state, if the run had one.
+    pub flow: Option<FlowBlock>,
+}
+
+/// The flow's state in a checkpoint (group `/flow`): per-unit fields in global unit order, scalar
+/// counters, and exact sums as their limbs. Written collectively: each rank its own `rows` of the
+/// fields; the sums must already be reduced over ranks (rank 0 writes them). Read back whole.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FlowBlock {
+    /// Units over all ranks.
+    pub units: u64,
+    /// Rows this rank writes (its owned units); on reading, all rows.
+    pub rows: std::ops::Range<usize>,
+    pub fields: Vec<(String, Vec<f64>)>,
+    pub scalars: Vec<(String, f64)>,
+    pub sums: Vec<(String, Vec<i64>)>,
+}
+
+impl FlowBlock {
+    pub fn field(&self, name: &str) -> Option<&[f64]> {
+        self.fields.iter().find(|(n, _)| n == name).map(|(_, v)| &v[..])
+    }
+
+    pub fn scalar(&self, name: &str) -> Option<f64> {
+        self.scalars.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
+    }
+
+    pub fn sum(&self, name: &str) -> Option<crate::par::ExactSum> {
+        self.sums.iter().find(|(n, _)| n == name).map(|(_, l)| crate::par::ExactSum::from_limbs(l))
+    }
 }
 
 fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> IoError + '_ {
@@ -58,10 +90,14 @@ fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> IoError + '_ {
 }
 
 /// Writes a checkpoint of the owned grains of every rank to `path` (collective, atomic).
-pub fn write(path: &Path, g: &Grains, c: &Contacts, meta: &Meta, comm: &Comm) -> Result<(), IoError> {
+pub fn write(path: &Path, g: &Grains, c: &Contacts, meta: &Meta, flow: Option<&FlowBlock>, comm: &Comm) -> Result<(), IoError> {
     let tmp = PathBuf::from(format!("{}.tmp", path.display()));
     let f = open_hdf5(&tmp, OpenMode::Create, comm)?;
-    if let Err(e) = write_content(&f, &tmp, g, c, meta, comm) {
+    let res = write_content(&f, &tmp, g, c, meta, comm).and_then(|_| match flow {
+        Some(b) => write_flow(&f, &tmp, b, comm),
+        None => Ok(()),
+    });
+    if let Err(e) = res {
         // Closing is collective; a rank that failed alone must not wait in it (see sim::run).
         if comm.size() > 1 {
             std::mem::forget(f);
@@ -91,6 +127,7 @@ fn write_content(f: &hdf5::File, tmp: &Path, g: &Grains, c: &Contacts, meta: &Me
             scalar_u(&format!("{SERIES_ROWS}{group}"), *rows)?;
         }
         scalar_u("snapshots", meta.snapshots)?;
+        scalar_u("flow_snapshots", meta.flow_snapshots)?;
         scalar_u("ranks", comm.size() as u64)?;
         f.new_attr::<f64>().create("time").map_err(&h)?.write_scalar(&meta.time).map_err(&h)?;
         f.new_attr::<f64>().create("friction").map_err(&h)?.write_scalar(&meta.friction).map_err(&h)?;
@@ -164,6 +201,52 @@ fn write_content(f: &hdf5::File, tmp: &Path, g: &Grains, c: &Contacts, meta: &Me
     Ok(())
 }
 
+fn write_flow(f: &hdf5::File, tmp: &Path, b: &FlowBlock, comm: &Comm) -> Result<(), IoError> {
+    let h = h5err(tmp);
+    let g = f.create_group("flow").map_err(&h)?;
+    g.new_attr::<u64>().create("units").map_err(&h)?.write_scalar(&b.units).map_err(&h)?;
+    for (name, vals) in &b.fields {
+        let ds = g.new_dataset::<f64>().shape(b.units as usize).create(name.as_str()).map_err(&h)?;
+        if !b.rows.is_empty() {
+            ds.write_slice(vals, b.rows.clone()).map_err(&h)?;
+        }
+    }
+    for (name, v) in &b.scalars {
+        g.new_attr::<f64>().create(name.as_str()).map_err(&h)?.write_scalar(v).map_err(&h)?;
+    }
+    let sums = g.create_group("sums").map_err(&h)?;
+    for (name, limbs) in &b.sums {
+        let ds = sums.new_dataset::<i64>().shape(limbs.len()).create(name.as_str()).map_err(&h)?;
+        if comm.is_root() {
+            ds.write(limbs).map_err(&h)?;
+        }
+    }
+    Ok(())
+}
+
+fn read_flow(f: &hdf5::File, path: &Path) -> Result<Option<FlowBlock>, IoError> {
+    let h = h5err(path);
+    let Ok(g) = f.group("flow") else { return Ok(None) };
+    let units = g.attr("units").map_err(&h)?.read_scalar::<u64>().map_err(&h)?;
+    let mut b = FlowBlock { units, rows: 0..units as usize, ..Default::default() };
+    for name in g.member_names().map_err(&h)? {
+        if name == "sums" {
+            continue;
+        }
+        b.fields.push((name.clone(), g.dataset(&name).map_err(&h)?.read_raw::<f64>().map_err(&h)?));
+    }
+    for name in g.attr_names().map_err(&h)? {
+        if name != "units" {
+            b.scalars.push((name.clone(), g.attr(&name).map_err(&h)?.read_scalar::<f64>().map_err(&h)?));
+        }
+    }
+    let sums = g.group("sums").map_err(&h)?;
+    for name in sums.member_names().map_err(&h)? {
+        b.sums.push((name.clone(), sums.dataset(&name).map_err(&h)?.read_raw::<i64>().map_err(&h)?));
+    }
+    Ok(Some(b))
+}
+
 /// Reads a checkpoint; every rank reads it whole and keeps a contiguous block of grains (the first
 /// rebuild then sends each grain to its slab's rank) and the histories involving them.
 pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
@@ -195,6 +278,7 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
         seed: au("seed")?,
         series,
         snapshots: au("snapshots")?,
+        flow_snapshots: au("flow_snapshots")?,
         walls,
     };
     let gr = f.group("grains").map_err(&h)?;
@@ -242,5 +326,6 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
         }
     }
     history.normalize();
-    Ok(Restored { meta, grains: g, history })
+    let flow = read_flow(&f, path)?;
+    Ok(Restored { meta, grains: g, history, flow })
 }

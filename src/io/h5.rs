@@ -58,7 +58,7 @@ impl RunFile {
     /// Reopens the run file of a restarted run and cuts it back to what it held at the checkpoint:
     /// `series` (group, rows) of time series and `snapshots` snapshots (a run killed after the
     /// checkpoint may have written more). Creates a fresh file if there is none. Collective.
-    pub fn reopen(path: &Path, series: &[(String, u64)], snapshots: u64, comm: &Comm) -> Result<Self, IoError> {
+    pub fn reopen(path: &Path, series: &[(String, u64)], snapshots: u64, flow_snapshots: u64, comm: &Comm) -> Result<Self, IoError> {
         let mut exists = [path.exists() as u64];
         comm.sum_u64_in_place(&mut exists);
         if exists[0] != comm.size() as u64 {
@@ -98,8 +98,29 @@ impl RunFile {
                 count: grp.dataset("id").map_err(h)?.size(),
             });
         }
+        // The pore units and the flow snapshots written before the checkpoint.
+        let mut pores = None;
+        if let Ok(pg) = file.group("pores") {
+            let units = pg.dataset("unit_volume").map_err(h)?.size();
+            let cells = pg.dataset("cell_void_volume").map_or(0, |d| d.size());
+            let mut info = xdmf::PoresInfo { units, cells, pressure: file.dataset("flow/pressure").is_ok(), flow_snapshots: Vec::new() };
+            if let Ok(fg) = file.group("flow_snapshots") {
+                let mut names = fg.member_names().map_err(h)?;
+                names.sort();
+                for (k, name) in names.iter().enumerate() {
+                    if k as u64 >= flow_snapshots {
+                        fg.unlink(name).map_err(h)?;
+                        continue;
+                    }
+                    let grp = fg.group(name).map_err(h)?;
+                    let time = grp.attr("time").map_err(h)?.read_scalar::<f64>().map_err(h)?;
+                    info.flow_snapshots.push((name.clone(), time, grp.member_names().map_err(h)?));
+                }
+            }
+            pores = Some(info);
+        }
         file.flush().map_err(h)?;
-        Ok(Self { file, path: path.to_path_buf(), series: kept, snapshots: snaps, pores: None })
+        Ok(Self { file, path: path.to_path_buf(), series: kept, snapshots: snaps, pores })
     }
 
     /// Rows written so far in each time-series group.
@@ -200,6 +221,10 @@ impl RunFile {
     /// Collective.
     pub fn write_pores(&mut self, a: &crate::pore::Assembly, mesh: bool, comm: &Comm) -> Result<(), IoError> {
         let h = self.err();
+        if self.file.group("pores").is_ok() {
+            // A restarted run finds the assembly of its first build in the file.
+            return Ok(());
+        }
         let grp = self.file.create_group("pores").map_err(&h)?;
         let (nu, nt, nc) = (a.total_units as usize, a.total_throats as usize, a.total_cells as usize);
         let own = &a.units[..a.owned_units];
@@ -237,7 +262,8 @@ impl RunFile {
             let unit_of: Vec<f64> = a.owned_cell_units.iter().map(|&u| if u == crate::pore::units::NO_UNIT { -1.0 } else { u as f64 }).collect();
             cell("cell_unit", unit_of)?;
         }
-        self.pores = Some(xdmf::PoresInfo { units: nu, cells: if mesh { nc } else { 0 }, pressure: false });
+        let flow_snapshots = self.pores.take().map(|p| p.flow_snapshots).unwrap_or_default();
+        self.pores = Some(xdmf::PoresInfo { units: nu, cells: if mesh { nc } else { 0 }, pressure: false, flow_snapshots });
         self.flush_and_refresh_sidecar(comm)
     }
 
@@ -254,6 +280,41 @@ impl RunFile {
             p.pressure = true;
         }
         self.flush_and_refresh_sidecar(comm)
+    }
+
+    /// Writes a snapshot of per-unit fields to `/flow_snapshots/fNNNNNN/NAME` (one dataset of
+    /// `n_units` rows per field, each rank its own `rows`), with attributes `step` and `time` [s],
+    /// and rewrites the XDMF sidecar so that ParaView shows the fields on the pore units over time.
+    /// Collective.
+    pub fn write_unit_snapshot(
+        &mut self,
+        n_units: usize,
+        rows: std::ops::Range<usize>,
+        step: u64,
+        time: f64,
+        fields: &[(&str, Vec<f64>)],
+        comm: &Comm,
+    ) -> Result<(), IoError> {
+        let h = self.err();
+        let top = match self.file.group("flow_snapshots") {
+            Ok(g) => g,
+            Err(_) => self.file.create_group("flow_snapshots").map_err(&h)?,
+        };
+        let info = self.pores.get_or_insert(xdmf::PoresInfo { units: n_units, cells: 0, pressure: false, flow_snapshots: Vec::new() });
+        let name = format!("f{:06}", info.flow_snapshots.len());
+        let grp = top.create_group(&name).map_err(&h)?;
+        grp.new_attr::<u64>().create("step").map_err(&h)?.write_scalar(&step).map_err(&h)?;
+        grp.new_attr::<f64>().create("time").map_err(&h)?.write_scalar(&time).map_err(&h)?;
+        for (field, vals) in fields {
+            write_rows(&grp, field, n_units, 1, vals, rows.clone(), &h)?;
+        }
+        info.flow_snapshots.push((name, time, fields.iter().map(|(f, _)| f.to_string()).collect()));
+        self.flush_and_refresh_sidecar(comm)
+    }
+
+    /// Flow snapshots written so far.
+    pub fn flow_snapshots(&self) -> usize {
+        self.pores.as_ref().map_or(0, |p| p.flow_snapshots.len())
     }
 
     /// Flushes the file and rewrites the XDMF sidecar (rank 0) for everything written so far.

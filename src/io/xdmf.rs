@@ -15,18 +15,21 @@ pub fn sidecar_path(h5: &Path) -> PathBuf {
 }
 
 /// What the file holds of the pore-unit assembly.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PoresInfo {
     pub units: usize,
     /// Cells of the written mesh (0 = no mesh).
     pub cells: usize,
     /// Whether `/flow/pressure` exists.
     pub pressure: bool,
+    /// Flow snapshots: group under `/flow_snapshots`, time [s], field names.
+    pub flow_snapshots: Vec<(String, f64, Vec<String>)>,
 }
 
 /// Writes the sidecar for the grain snapshots of `h5` (and its pore units and mesh, if any),
 /// atomically.
 pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo], pores: Option<&PoresInfo>) -> Result<(), IoError> {
+    let pores = pores.filter(|p| p.units > 0);
     let file = h5.file_name().and_then(|f| f.to_str()).unwrap_or("run.h5");
     let mut s = String::new();
     s.push_str("<?xml version=\"1.0\" ?>\n<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n<Xdmf Version=\"3.0\">\n <Domain>\n");
@@ -82,6 +85,26 @@ pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo], pores: Optio
             attr(&mut s, "pressure", "Node", n, "/flow/pressure");
         }
         s.push_str("  </Grid>\n");
+        if !p.flow_snapshots.is_empty() {
+            // The two-phase state on the pore units over time: one grid per flow snapshot.
+            s.push_str("  <Grid Name=\"pore_units_flow\" GridType=\"Collection\" CollectionType=\"Temporal\">\n");
+            for (g, t, fields) in &p.flow_snapshots {
+                let _ = write!(
+                    s,
+                    "   <Grid Name=\"{g}\" GridType=\"Uniform\">\n\
+                     \x20   <Time Value=\"{t:?}\"/>\n\
+                     \x20   <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\"/>\n\
+                     \x20   <Geometry GeometryType=\"XYZ\">\n\
+                     \x20    <DataItem Dimensions=\"{n} 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/pores/unit_position</DataItem>\n\
+                     \x20   </Geometry>\n"
+                );
+                for f in fields {
+                    attr(&mut s, f, "Node", n, &format!("/flow_snapshots/{g}/{f}"));
+                }
+                s.push_str("   </Grid>\n");
+            }
+            s.push_str("  </Grid>\n");
+        }
         if p.cells > 0 {
             let c = p.cells;
             let _ = write!(

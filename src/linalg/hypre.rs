@@ -279,6 +279,30 @@ impl DistMatrix {
         &self.csr
     }
 
+    /// Position of entry (`row`, `col`) among this rank's stored values (CSR order), if stored.
+    pub fn position(&self, row: u64, col: u64) -> Option<usize> {
+        let i = row.checked_sub(self.part.lo)? as usize;
+        if i >= self.csr.n_rows() {
+            return None;
+        }
+        let r = self.csr.row_ptr[i]..self.csr.row_ptr[i + 1];
+        self.csr.cols[r.clone()].binary_search(&col).ok().map(|k| r.start + k)
+    }
+
+    /// Collective: replaces the values of this rank's stored entries with `vals`, in CSR order
+    /// (see [`Self::position`]); the pattern, the hypre object and any solver setup on it stay.
+    pub fn update_values(&mut self, vals: &[f64]) -> Result<(), LinalgError> {
+        if vals.len() != self.csr.nnz() {
+            return Err(LinalgError::Mismatch { what: format!("{} values for {} stored entries", vals.len(), self.csr.nnz()) });
+        }
+        if let Some(k) = vals.iter().position(|v| !v.is_finite()) {
+            return Err(LinalgError::NonFinite { what: format!("matrix value {k} = {}", vals[k]) });
+        }
+        let mut csr = self.csr.clone();
+        csr.vals.copy_from_slice(vals);
+        self.set_values(csr)
+    }
+
     pub(crate) fn parcsr(&self) -> h::HYPRE_ParCSRMatrix {
         self.parcsr
     }

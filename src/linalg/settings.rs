@@ -258,7 +258,9 @@ pub struct SetupReuse {
     pub max_solves: u32,
     /// Iteration growth factor that triggers a new setup [-], at least 1. Default 1.5: a BoomerAMG
     /// setup costs about as much as a fresh solve, so once staleness adds half again to the
-    /// iterations, the next setup pays for itself within a few solves.
+    /// iterations, the next setup pays for itself within a few solves. The first solve's
+    /// iterations count as at least 5, so that a warm-started solve going from two iterations to
+    /// three does not trigger a setup.
     pub iteration_growth: f64,
 }
 

@@ -9,6 +9,11 @@ use hypre_sys as h;
 use std::ptr::null_mut;
 use std::time::Instant;
 
+/// Iterations below which a solve never counts as grown ([`super::SetupReuse`]): a warm-started
+/// solve of a slowly changing system takes one to four iterations, and going from two to three is
+/// no sign of a stale hierarchy.
+const MIN_BASELINE: u32 = 5;
+
 /// Restarts of the Krylov method from its last iterate when hypre reports convergence but the true
 /// residual misses the tolerance (the recursively updated residual drifts from `b - A x`).
 const MAX_RESTARTS: u32 = 2;
@@ -322,7 +327,7 @@ impl Solver {
     fn needs_setup(&self, part: &RowPartition) -> bool {
         let Some(s) = &self.setup else { return true };
         let r = &self.settings.reuse;
-        &s.part != part || s.solves >= r.max_solves || s.last as f64 > r.iteration_growth * s.baseline.max(1) as f64
+        &s.part != part || s.solves >= r.max_solves || s.last as f64 > r.iteration_growth * s.baseline.max(MIN_BASELINE) as f64
     }
 
     fn new_setup(&mut self, a: &DistMatrix, b: &DistVector, x: &DistVector) -> Result<f64, LinalgError> {

@@ -231,9 +231,54 @@ impl PcS {
     }
 }
 
+/// Air-water interfacial area [m^2] in a pore unit of void volume V [m^3], shape `sh`, body radius
+/// r_b [m], at saturation s [-] and capillary pressure pc [Pa], with surface tension gamma [N/m]
+/// and residual floor s_min (docs/method.md §11.1, after the reference implementation of
+/// Sweijen et al. 2018):
+/// - s_thr <= s < 1 (an air bubble in the body): 4 pi (chi (V (1 - s))^(1/3))^2, the sphere of the
+///   air volume scaled by the shape factor;
+/// - s_min < s < s_thr (air in the body, water in the corners): 4 pi r_c^2 + 2 N (r_b - r_c) r_c
+///   (2 pi - theta), corner spheres and edge cylinders of the menisci of radius r_c = 2 gamma / pc
+///   (N edges, dihedral angle theta; the reference's edge term is kept as found);
+/// - otherwise (saturated, or drained to the floor) 0.
+///
+/// The edge term is floored at 0 (r_c > r_b would make it negative).
+pub fn interfacial_area(sh: &Shape, volume: f64, body_radius: f64, s: f64, pc: f64, surface_tension: f64, s_min: f64) -> f64 {
+    let s_thr = sh.threshold_saturation();
+    if !(s < 1.0) || s <= s_min || !(volume > 0.0) {
+        return 0.0;
+    }
+    if s >= s_thr {
+        let r = sh.chi * (volume * (1.0 - s)).cbrt();
+        return 4.0 * PI * r * r;
+    }
+    if !(pc > 0.0) {
+        return 0.0;
+    }
+    let rc = 2.0 * surface_tension / pc;
+    4.0 * PI * rc * rc + (2.0 * sh.edges * (body_radius - rc) * rc * (2.0 * PI - sh.dihedral)).max(0.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn interfacial_area_branches_by_hand() {
+        let sh = shape(8);
+        let (v, gamma) = (1e-12_f64, 0.0728);
+        let rb = sh.chi * v.cbrt();
+        // Saturated and drained units hold no interface.
+        assert_eq!(interfacial_area(&sh, v, rb, 1.0, 2000.0, gamma, 1e-3), 0.0);
+        assert_eq!(interfacial_area(&sh, v, rb, 1e-3, 2000.0, gamma, 1e-3), 0.0);
+        // Bubble branch: s = 0.9 (above s_thr = 0.476): 4 pi (0.5 (1e-13)^(1/3))^2.
+        let r = 0.5 * (1e-13f64).cbrt();
+        assert!((interfacial_area(&sh, v, rb, 0.9, 2000.0, gamma, 1e-3) / (4.0 * PI * r * r) - 1.0).abs() < 1e-14);
+        // Corner branch: s = 0.2, pc = 2e4 Pa: r_c = 7.28e-6 m.
+        let rc = 2.0 * gamma / 2e4;
+        let expect = 4.0 * PI * rc * rc + 2.0 * 12.0 * (rb - rc) * rc * (2.0 * PI - FRAC_PI_2);
+        assert!((interfacial_area(&sh, v, rb, 0.2, 2e4, gamma, 1e-3) / expect - 1.0).abs() < 1e-14);
+    }
 
     /// (volume, inscribed radius) of the regular solids of edge 1.
     fn solids() -> [(u32, f64, f64); 5] {

@@ -8,6 +8,7 @@
 //! one [`Timers`] table. A rigid scene has no DEM stage; a DEM-only scene has no pore or flow
 //! stage. Every decision is taken from globally reduced values, so all ranks take the same one.
 
+mod flow;
 mod measure;
 mod phase;
 mod stages;
@@ -85,6 +86,8 @@ pub struct Progress {
     pub porosity: f64,
     pub unbalanced: f64,
     pub phase: Phase,
+    /// Global saturation and the last flow step [s], in a flow run.
+    pub flow: Option<(f64, f64)>,
     /// Wall-clock seconds since the run started.
     pub elapsed: f64,
     /// Estimated seconds to the step cap or end time.
@@ -118,6 +121,9 @@ pub struct Restart {
     pub checkpoint: PathBuf,
     pub series: Vec<(String, u64)>,
     pub snapshots: u64,
+    pub flow_snapshots: u64,
+    /// The flow's state at the checkpoint.
+    pub flow: Option<checkpoint::FlowBlock>,
 }
 
 /// Where a run writes and how often it reports.
@@ -220,7 +226,13 @@ impl Simulation {
         sim.step = m.step;
         sim.phase = Phase::from_code(m.phase).ok_or_else(|| IoError::file(path, format!("unknown phase code {}", m.phase)))?;
         sim.pipeline.resume(r.history);
-        sim.restarted = Some(Restart { checkpoint: path.to_path_buf(), series: m.series.clone(), snapshots: m.snapshots });
+        sim.restarted = Some(Restart {
+            checkpoint: path.to_path_buf(),
+            series: m.series.clone(),
+            snapshots: m.snapshots,
+            flow_snapshots: m.flow_snapshots,
+            flow: r.flow.clone(),
+        });
         Ok(sim)
     }
 
@@ -257,8 +269,9 @@ impl Simulation {
         }
     }
 
-    /// Writes a checkpoint of the current state to `path` (collective, atomic).
-    pub fn write_checkpoint(&self, path: &Path, file: &RunFile, comm: &Comm) -> Result<(), IoError> {
+    /// Writes a checkpoint of the current state to `path`, with the flow's state `flow` if the run
+    /// has one (collective, atomic).
+    pub fn write_checkpoint(&self, path: &Path, file: &RunFile, flow: Option<&checkpoint::FlowBlock>, comm: &Comm) -> Result<(), IoError> {
         let w = &self.walls;
         let meta = checkpoint::Meta {
             step: self.step,
@@ -268,9 +281,10 @@ impl Simulation {
             seed: self.case.run.seed,
             series: file.series_rows(),
             snapshots: file.snapshots().len() as u64,
+            flow_snapshots: file.flow_snapshots() as u64,
             walls: [w.position.0, w.velocity, w.force, w.stiffness],
         };
-        checkpoint::write(path, &self.grains, &self.contacts, &meta, comm)
+        checkpoint::write(path, &self.grains, &self.contacts, &meta, flow, comm)
     }
 
     /// Derived quantities of `case` without building it (no placement).
@@ -306,21 +320,32 @@ impl Simulation {
         }
     }
 
+    /// Whether the case runs a two-phase flow model (in the loop, on a rigid packing).
+    fn two_phase(&self) -> bool {
+        self.case.flow.as_ref().is_some_and(|f| f.model != crate::case::FlowModel::Saturated)
+    }
+
     /// The stages the case asks for: the DEM step when the run takes any step (a rigid scene
-    /// takes none), output, progress and checkpoints, the protocol check when the procedure has a
-    /// goal; at the end, the pore-unit assembly when `[pores]` is given and the saturated solve when
-    /// `[flow]` is.
+    /// takes none), the two-phase flow when a two-phase model is set, output, progress and
+    /// checkpoints, the protocol check when the procedure has a goal; at the end, the pore-unit
+    /// assembly when `[pores]` is given without a two-phase model, and the saturated solve when
+    /// `[flow]` asks for it.
     pub fn plan(&self) -> Plan {
         let mut step = Vec::new();
         if self.case.run.max_steps > 0 {
             step.push(StageId::Dem);
+        }
+        if self.two_phase() {
+            step.push(StageId::Flow);
+        }
+        if !step.is_empty() {
             step.extend([StageId::Output, StageId::Progress, StageId::Checkpoint]);
-            if matches!(self.case.protocol.procedure, ProtocolSpec::Compaction { .. }) {
+            if matches!(self.case.protocol.procedure, ProtocolSpec::Compaction { .. }) && step.contains(&StageId::Dem) {
                 step.push(StageId::Protocol);
             }
         }
         let mut end = Vec::new();
-        if self.case.pores.is_some() {
+        if self.case.pores.is_some() && !self.two_phase() {
             end.push(StageId::PoreAssembly);
             if self.case.flow.is_some() {
                 end.push(StageId::SaturatedFlow);
@@ -329,16 +354,18 @@ impl Simulation {
         Plan { step, end }
     }
 
-    /// Whether the run has reached its step cap, its end time or the protocol's goal.
+    /// Whether the run has reached its step cap (of DEM steps, when it takes any), its end time
+    /// or the protocol's goal.
     fn at_end(&self) -> bool {
         let end_time = self.case.run.end_time.unwrap_or(f64::INFINITY);
-        self.step >= self.case.run.max_steps || self.time >= end_time - 0.5 * self.params.dt || self.phase == Phase::Done
+        let dem = self.case.run.max_steps > 0;
+        (dem && self.step >= self.case.run.max_steps) || (dem && self.time >= end_time - 0.5 * self.params.dt) || self.phase == Phase::Done
     }
 
-    /// Whether step `next` is the last one (its state is measured for the end of the run).
-    fn is_last(&self, next: u64) -> bool {
+    /// Whether step `step` is the last DEM step (its state is measured for the end of the run).
+    fn is_last(&self, step: u64) -> bool {
         let end_time = self.case.run.end_time.unwrap_or(f64::INFINITY);
-        next >= self.case.run.max_steps || self.time + self.params.dt >= end_time - 0.5 * self.params.dt
+        step >= self.case.run.max_steps || self.time + self.params.dt >= end_time - 0.5 * self.params.dt
     }
 
     /// Runs the protocol to its end, writing output under `opts.out_dir` and calling `progress` on
@@ -351,7 +378,7 @@ impl Simulation {
         comm.barrier();
         let h5_path = out.join(format!("{}.h5", self.case.run.name));
         let file = match &self.restarted {
-            Some(r) => RunFile::reopen(&h5_path, &r.series, r.snapshots, comm)?,
+            Some(r) => RunFile::reopen(&h5_path, &r.series, r.snapshots, r.flow_snapshots, comm)?,
             None => RunFile::create(&h5_path, comm)?,
         };
         let mut io = RunIo { file, out: out.clone(), checkpoint: out.join("checkpoint.h5"), started: Instant::now(), stop: opts.stop.clone() };
@@ -372,6 +399,7 @@ impl Simulation {
         let start_step = self.step;
         let mut st = Stages {
             dem: DemStage::new(self, comm)?,
+            flow: None,
             output: OutputStage::new(self),
             progress: ProgressStage::new(self),
             checkpoint: CheckpointStage::new(self),
@@ -384,15 +412,25 @@ impl Simulation {
             self.pipeline.prime(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm)?;
             st.output.start(self, io, comm)?;
         }
+        if self.two_phase() {
+            let t = Instant::now();
+            let f = flow::FlowStage::new(self, io, comm)?;
+            self.timers.add(StageId::PoreAssembly, t.elapsed().as_secs_f64());
+            if self.restarted.is_none() {
+                st.output.start_flow(self, &f, io, comm)?;
+            }
+            st.flow = Some(f);
+        }
         let migrations_at_start = self.pipeline.counters.migrations_in;
         let end = self.run_loop(&mut st, io, comm, progress)?;
         let converged = match end {
             EndReason::Interrupted => false,
+            EndReason::StepCap if st.flow.is_some() => false,
             // Plain dynamics end at the step cap or end time by design.
             _ => self.phase == Phase::Done || self.phase == Phase::Dynamics,
         };
         let end = if end == EndReason::Interrupted || converged { end } else { EndReason::StepCap };
-        st.output.finish(self, end, io, comm)?;
+        st.output.finish(self, st.flow.as_ref(), end, io, comm)?;
         self.finish(&st, io, start_step, converged, end, migrations_at_start, comm)
     }
 
@@ -400,19 +438,20 @@ impl Simulation {
     pub fn run_loop(&mut self, st: &mut Stages, io: &mut RunIo, comm: &Comm, progress: &mut dyn FnMut(&Progress)) -> Result<EndReason, SimError> {
         let plan = self.plan().step;
         while !plan.is_empty() && !self.at_end() {
-            let next = self.step + 1;
-            let measure_next = st.output.series_due(next) || st.protocol.due(next) || self.is_last(next);
+            self.step += 1;
+            let measure = st.output.series_due(self.step) || st.protocol.due(self.step) || self.is_last(self.step);
             let mut ctx = StepCtx::default();
             for &stage in &plan {
                 let t = Instant::now();
                 let end = match stage {
-                    StageId::Dem => st.dem.run(self, measure_next, io, comm)?,
-                    StageId::Output => st.output.run(self, st.protocol.due(self.step), &mut ctx, io, comm).map(|_| None)?,
+                    StageId::Dem => st.dem.run(self, measure, io, comm)?,
+                    StageId::Flow => st.flow.as_mut().expect("a flow stage").run(self, io, comm)?,
+                    StageId::Output => st.output.run(self, st.flow.as_ref(), st.protocol.due(self.step), &mut ctx, io, comm).map(|_| None)?,
                     StageId::Progress => {
-                        st.progress.run(self, &ctx, io, comm, progress);
+                        st.progress.run(self, st.flow.as_ref(), &ctx, io, comm, progress);
                         None
                     }
-                    StageId::Checkpoint => st.checkpoint.run(self, &ctx, io, comm).map(|_| None)?,
+                    StageId::Checkpoint => st.checkpoint.run(self, st.flow.as_mut(), &ctx, io, comm).map(|_| None)?,
                     StageId::Protocol => {
                         st.protocol.run(self, ctx.row.as_ref());
                         None
@@ -421,8 +460,11 @@ impl Simulation {
                 };
                 self.timers.add(stage, t.elapsed().as_secs_f64());
                 if let Some(end) = end {
-                    return Ok(end);
+                    ctx.end = Some(end);
                 }
+            }
+            if let Some(end) = ctx.end {
+                return Ok(end);
             }
         }
         Ok(EndReason::Finished)
@@ -446,6 +488,13 @@ impl Simulation {
         let mut extra = crate::io::summary::Summary::default();
         if end != EndReason::Interrupted {
             self.end_stages(io, &mut extra, comm)?;
+        }
+        if let Some(fl) = &st.flow {
+            summary::pore_summary(&mut extra, &fl.pores.assembly, 0.0, comm);
+            fl.summary(&mut extra, comm);
+            if let Some(c) = &fl.csv {
+                files.push(c.clone());
+            }
         }
         let f = RunFigures { row: &st.output.last, wall: io.started.elapsed().as_secs_f64(), start_step, converged, end, files: &files };
         let mut summary = self.run_summary(comm, &f, &st.protocol.phase_ends);
@@ -544,6 +593,7 @@ impl Simulation {
 /// [`Simulation`]'s).
 pub struct Stages {
     dem: DemStage,
+    flow: Option<flow::FlowStage>,
     output: OutputStage,
     progress: ProgressStage,
     checkpoint: CheckpointStage,

@@ -1,6 +1,7 @@
 //! The stages of the time loop other than the protocol: each a small struct with its own state
 //! (schedules, scratch, the last measurement), run by [`super::Simulation::run_loop`] in order.
 
+use super::flow::FlowStage;
 use super::measure::{balance, measure, Balance};
 use super::{EndReason, Progress, RunIo, SeriesRow, SimError, Simulation};
 use crate::dem::Walls;
@@ -15,6 +16,8 @@ pub struct StepCtx {
     pub row: Option<SeriesRow>,
     /// Whether this step writes a time-series row.
     pub series_due: bool,
+    /// The end of the run, when a stage asked for it (the pass still runs its other stages).
+    pub end: Option<EndReason>,
 }
 
 /// A fault injected for testing failure handling: `SWELL_HPC_FAULT=RANK:STEP` makes that rank fail
@@ -43,15 +46,14 @@ impl DemStage {
     pub fn run(&mut self, sim: &mut Simulation, record: bool, io: &mut RunIo, comm: &Comm) -> Result<Option<EndReason>, SimError> {
         let stop_asked = io.stop.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
         sim.pipeline.record_per_grain = record;
-        let step = sim.step + 1;
+        let step = sim.step;
         let rep = sim
             .pipeline
             .step_flagged(&mut sim.grains, &mut sim.contacts, &mut sim.walls, &sim.params, comm, stop_asked)
             .map_err(|source| SimError::DemStep { step, source })?;
-        sim.step = step;
         sim.time += sim.params.dt;
         if rep.stop {
-            sim.write_checkpoint(&io.checkpoint, &io.file, comm)?;
+            sim.write_checkpoint(&io.checkpoint, &io.file, None, comm)?;
             return Ok(Some(EndReason::Interrupted));
         }
         if self.fault_step == Some(sim.step) {
@@ -74,6 +76,9 @@ impl DemStage {
 pub struct OutputStage {
     every: u64,
     snapshot_every: u64,
+    flow_snapshot_every: u64,
+    /// Whether the run steps the grains (its DEM rows and snapshots follow the steps).
+    dem: bool,
     /// The latest measurement.
     pub last: SeriesRow,
 }
@@ -81,7 +86,19 @@ pub struct OutputStage {
 impl OutputStage {
     pub fn new(sim: &Simulation) -> Self {
         let o = &sim.case.output;
-        Self { every: o.timeseries_every, snapshot_every: o.snapshot_every, last: SeriesRow::default() }
+        Self {
+            every: o.timeseries_every,
+            snapshot_every: o.snapshot_every,
+            flow_snapshot_every: o.flow_snapshot_every,
+            dem: sim.case.run.max_steps > 0,
+            last: SeriesRow::default(),
+        }
+    }
+
+    /// The initial flow row and per-unit snapshot.
+    pub fn start_flow(&mut self, sim: &Simulation, f: &FlowStage, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
+        f.write_row(sim, io, comm)?;
+        f.write_snapshot(sim, io, comm)
     }
 
     /// Whether `step` writes a time-series row.
@@ -98,8 +115,19 @@ impl OutputStage {
     }
 
     /// Measures the step if `measure_due` or a row is due, and writes what is due.
-    pub fn run(&mut self, sim: &Simulation, measure_due: bool, ctx: &mut StepCtx, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
+    pub fn run(&mut self, sim: &Simulation, flow: Option<&FlowStage>, measure_due: bool, ctx: &mut StepCtx, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
         ctx.series_due = self.series_due(sim.step);
+        if let Some(f) = flow {
+            if ctx.series_due {
+                f.write_row(sim, io, comm)?;
+            }
+            if self.flow_snapshot_every > 0 && sim.step % self.flow_snapshot_every == 0 && ctx.end.is_none() {
+                f.write_snapshot(sim, io, comm)?;
+            }
+        }
+        if !self.dem {
+            return Ok(());
+        }
         if ctx.series_due || measure_due {
             self.last = measure(sim, comm)?.row;
             ctx.row = Some(self.last);
@@ -116,8 +144,22 @@ impl OutputStage {
     /// The end state, unless this step's row and snapshot were already written. An interrupted
     /// run stops at its checkpoint (so that a restart continues the same file) and keeps the last
     /// measurement, since the step it stopped at recorded no per-grain sums.
-    pub fn finish(&mut self, sim: &Simulation, end: EndReason, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
+    pub fn finish(&mut self, sim: &Simulation, flow: Option<&FlowStage>, end: EndReason, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
         if end == EndReason::Interrupted {
+            return Ok(());
+        }
+        if let Some(f) = flow {
+            if !self.series_due(sim.step) {
+                f.write_row(sim, io, comm)?;
+            }
+            f.write_snapshot(sim, io, comm)?;
+        }
+        if !self.dem {
+            // A rigid scene measured its packing at the start; nothing moved since.
+            if self.last.step == 0 && self.last.time == 0.0 {
+                self.last.step = sim.step;
+                self.last.time = sim.time;
+            }
             return Ok(());
         }
         self.last = measure(sim, comm)?.row;
@@ -144,8 +186,12 @@ impl ProgressStage {
         Self { interval: sim.case.output.progress_interval_s, last_print: f64::NEG_INFINITY, start_step: sim.step }
     }
 
-    pub fn run(&mut self, sim: &Simulation, ctx: &StepCtx, io: &RunIo, comm: &Comm, progress: &mut dyn FnMut(&Progress)) {
-        let (true, Some(row)) = (ctx.series_due, ctx.row.as_ref()) else { return };
+    pub fn run(&mut self, sim: &Simulation, flow: Option<&FlowStage>, ctx: &StepCtx, io: &RunIo, comm: &Comm, progress: &mut dyn FnMut(&Progress)) {
+        let row = ctx.row.unwrap_or_default();
+        if !ctx.series_due || (ctx.row.is_none() && flow.is_none()) {
+            return;
+        }
+        let flow_figures = flow.map(|f| (f.figures(comm).saturation, f.last.dt));
         let elapsed = io.started.elapsed().as_secs_f64();
         if !comm.is_root() || elapsed - self.last_print < self.interval {
             return;
@@ -154,15 +200,19 @@ impl ProgressStage {
         let done = (sim.step - self.start_step) as f64;
         let rate = done / elapsed.max(1e-9);
         let (max_steps, end_time) = (sim.case.run.max_steps, sim.case.run.end_time.unwrap_or(f64::INFINITY));
-        let left_steps = (max_steps - sim.step) as f64;
-        let left_time = if end_time.is_finite() { (end_time - sim.time) / sim.params.dt } else { f64::INFINITY };
-        let eta = left_steps.min(left_time) / rate;
+        let left_steps = if flow.is_some() { f64::INFINITY } else { max_steps.saturating_sub(sim.step) as f64 };
+        let eta = match flow_figures {
+            // A flow run: by simulated time, at the rate of simulated time so far.
+            Some(_) => (end_time - sim.time) / (sim.time / elapsed.max(1e-9)),
+            None => left_steps.min(if end_time.is_finite() { (end_time - sim.time) / sim.params.dt } else { f64::INFINITY }) / rate,
+        };
         progress(&Progress {
             step: sim.step,
             time: sim.time,
             porosity: row.porosity,
             unbalanced: row.unbalanced,
             phase: sim.phase,
+            flow: flow_figures,
             elapsed,
             eta: eta.is_finite().then_some(eta),
         });
@@ -191,16 +241,29 @@ impl CheckpointStage {
         }
     }
 
-    /// Writes a checkpoint if one is due after this step (collective when a row is due).
-    pub fn run(&mut self, sim: &Simulation, ctx: &StepCtx, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
-        if self.due(sim.step, sim.time, ctx.series_due, comm) {
-            sim.write_checkpoint(&io.checkpoint, &io.file, comm)?;
+    /// Writes a checkpoint if one is due after this step (collective when a row is due), with
+    /// the flow's state if the run has a flow stage.
+    pub fn run(&mut self, sim: &Simulation, flow: Option<&mut FlowStage>, ctx: &StepCtx, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
+        let (due, scheduled) = self.due(sim.step, sim.time, ctx.series_due, comm);
+        if due {
+            let block = flow.as_ref().map(|f| f.checkpoint_block(comm));
+            sim.write_checkpoint(&io.checkpoint, &io.file, block.as_ref(), comm)?;
+            // At a checkpoint of the case's schedule (steps, simulated time) the flow's solves
+            // start a new AMG setup, as a run restarted there does: the restart then continues bit
+            // for bit. A checkpoint by wall-clock time keeps the setup, so that the run's result
+            // does not depend on the machine's speed; a restart from it agrees to the solver's
+            // tolerance.
+            if let (Some(f), true) = (flow, scheduled) {
+                f.checkpoint_written();
+            }
         }
         Ok(())
     }
 
-    fn due(&mut self, step: u64, time: f64, series_row: bool, comm: &Comm) -> bool {
-        let mut due = (self.every_steps > 0 && step % self.every_steps == 0) || time >= self.next_time;
+    /// Whether a checkpoint is due, and whether by the case's schedule (not only by wall time).
+    fn due(&mut self, step: u64, time: f64, series_row: bool, comm: &Comm) -> (bool, bool) {
+        let scheduled = (self.every_steps > 0 && step % self.every_steps == 0) || time >= self.next_time;
+        let mut due = scheduled;
         if series_row && self.wall_interval_s > 0.0 {
             let mine = comm.is_root() && self.last_wall.elapsed().as_secs_f64() >= self.wall_interval_s;
             due |= comm.max_u64(mine as u64) == 1;
@@ -213,7 +276,7 @@ impl CheckpointStage {
                 }
             }
         }
-        due
+        (due, scheduled)
     }
 }
 

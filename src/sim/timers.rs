@@ -8,6 +8,9 @@ use serde::ser::SerializeMap;
 pub enum StageId {
     /// One DEM step of the grains (stage 1 of Fig. 2).
     Dem,
+    /// One step of the two-phase flow on the pore units (stage 3; the pore-unit assembly is built
+    /// when the run starts), or the whole quasi-static drainage.
+    Flow,
     /// The pore-unit assembly of the current packing (stage 2).
     PoreAssembly,
     /// The saturated pressure solve on the pore units (stage 3, single phase).
@@ -24,13 +27,22 @@ pub enum StageId {
 
 impl StageId {
     /// Every stage, in loop order.
-    pub const ALL: [StageId; 7] =
-        [StageId::Dem, StageId::PoreAssembly, StageId::SaturatedFlow, StageId::Output, StageId::Progress, StageId::Checkpoint, StageId::Protocol];
+    pub const ALL: [StageId; 8] = [
+        StageId::Dem,
+        StageId::Flow,
+        StageId::PoreAssembly,
+        StageId::SaturatedFlow,
+        StageId::Output,
+        StageId::Progress,
+        StageId::Checkpoint,
+        StageId::Protocol,
+    ];
 
     /// The name in `summary.json` and in `--timings`.
     pub fn name(self) -> &'static str {
         match self {
             StageId::Dem => "dem",
+            StageId::Flow => "flow",
             StageId::PoreAssembly => "pore_assembly",
             StageId::SaturatedFlow => "saturated_flow",
             StageId::Output => "output",

@@ -1,0 +1,353 @@
+//! What the two-phase models share (docs/method.md §9.1-§9.2): the per-unit state as a struct of
+//! arrays, the role each wall gives a unit, the unit laws, the initial state, the water
+//! bookkeeping and the averaged figures of the time series.
+//!
+//! **State.** Per unit: water pressure p [Pa], saturation s [-], water volume W = s V [m^3] (the
+//! conserved quantity: the dynamic model updates it in flux form), and its phase: saturated, with an
+//! air-water interface, or drained (air-filled: at the residual floor, its remaining water immobile).
+//! The air is at the pressure of its reservoir everywhere (no air flow is solved for).
+//!
+//! **Roles.** A unit touching a water reservoir is held at the reservoir's pressure and never lets
+//! air in (a water-wet membrane); a unit touching an air reservoir can let air in from it when the
+//! capillary pressure exceeds its threshold pressure P_thr (the body, not a throat, is then the
+//! narrowest passage); a unit of non-positive void volume (a sliver of merged cells) holds no water
+//! and takes no part in the flow. A unit touching both a water and an air reservoir is refused.
+
+use super::network::FlowNetwork;
+use super::FlowError;
+use crate::case::{FlowSection, WallFlow};
+use crate::dem::WallMask;
+use crate::par::{Comm, ExactSum};
+use crate::pore::shape::{interfacial_area, shape, PcS};
+
+/// The phase of a pore unit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UnitPhase {
+    /// Full of water (s = 1), no interface.
+    Saturated,
+    /// Holds an air-water interface; s follows its pc(s) law.
+    Interface,
+    /// Air-filled: drained to the residual floor; its water is immobile and it leaves the pressure
+    /// system.
+    Drained,
+}
+
+impl UnitPhase {
+    /// Code written to the output (0 saturated, 1 interface, 2 drained).
+    pub fn code(self) -> u8 {
+        match self {
+            UnitPhase::Saturated => 0,
+            UnitPhase::Interface => 1,
+            UnitPhase::Drained => 2,
+        }
+    }
+
+    pub fn from_code(c: u8) -> Option<Self> {
+        [UnitPhase::Saturated, UnitPhase::Interface, UnitPhase::Drained].get(c as usize).copied()
+    }
+
+    /// Whether the unit holds an air-water interface (interface or drained).
+    pub fn has_air(self) -> bool {
+        self != UnitPhase::Saturated
+    }
+}
+
+/// What the walls and the geometry make of a unit, fixed between topology builds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// An ordinary unit.
+    Free,
+    /// Held at the water pressure of reservoir wall `w`.
+    Reservoir(usize),
+    /// Non-positive void volume: no water, no flow.
+    Closed,
+}
+
+/// Per-unit two-phase state over a rank's units (owned first, then halo), struct of arrays.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct UnitState {
+    /// Water pressure [Pa].
+    pub pressure: Vec<f64>,
+    /// Saturation [-].
+    pub saturation: Vec<f64>,
+    /// Water volume s V [m^3].
+    pub water: Vec<f64>,
+    pub phase: Vec<UnitPhase>,
+}
+
+impl UnitState {
+    /// Values per unit packed for the halo exchange: p, s, W, phase code.
+    pub const PACKED: usize = 4;
+
+    pub fn pack(&self, n: usize) -> Vec<f64> {
+        (0..n).flat_map(|i| [self.pressure[i], self.saturation[i], self.water[i], self.phase[i].code() as f64]).collect()
+    }
+
+    pub fn unpack_into(&mut self, from: usize, rows: &[f64]) {
+        for (k, r) in rows.chunks_exact(Self::PACKED).enumerate() {
+            let i = from + k;
+            self.pressure[i] = r[0];
+            self.saturation[i] = r[1];
+            self.water[i] = r[2];
+            self.phase[i] = UnitPhase::from_code(r[3] as u8).expect("a phase code");
+        }
+    }
+
+    /// Copies the owned units' state to the halo copies (collective).
+    pub fn refresh_halo(&mut self, net: &FlowNetwork, comm: &Comm) {
+        let n = net.n_owned();
+        let got = net.halo.exchange(&self.pack(n), Self::PACKED, comm);
+        self.unpack_into(n, &got);
+    }
+}
+
+/// The water balance of a run, in exact sums (docs/method.md §9.7): initial water = water in the
+/// pores + water out through the walls + water truncated at a bound (removed minus added) + water
+/// absorbed by the grains.
+#[derive(Debug, Clone, Default)]
+pub struct WaterBook {
+    /// Water in the pores at the start [m^3].
+    pub initial: f64,
+    /// Water that left through each wall (negative: entered) [m^3].
+    pub out: [ExactSum; 6],
+    /// Water removed at the upper bound s = 1 and added at the residual floor [m^3].
+    pub truncated_removed: ExactSum,
+    pub truncated_added: ExactSum,
+    /// Water absorbed by the grains [m^3] (zero without swelling).
+    pub absorbed: ExactSum,
+    /// Largest relative error of the balance so far.
+    pub max_error: f64,
+}
+
+impl WaterBook {
+    /// The six wall outflows, summed over ranks [m^3] (collective).
+    pub fn out_total(&self, comm: &Comm) -> [f64; 6] {
+        let mut s = self.out.clone();
+        comm.sum_exact(&mut s);
+        std::array::from_fn(|w| s[w].value())
+    }
+
+    /// (removed, added, absorbed) summed over ranks [m^3] (collective).
+    pub fn other_totals(&self, comm: &Comm) -> [f64; 3] {
+        let mut s = [self.truncated_removed.clone(), self.truncated_added.clone(), self.absorbed.clone()];
+        comm.sum_exact(&mut s);
+        [s[0].value(), s[1].value(), s[2].value()]
+    }
+
+    /// The relative balance error for the water now in the pores, `in_pores` [m^3], over ranks;
+    /// also updates the largest error (collective).
+    pub fn check(&mut self, in_pores: f64, comm: &Comm) -> f64 {
+        let mut all: Vec<ExactSum> = self.out.to_vec();
+        all.extend([self.truncated_removed.clone(), self.truncated_added.clone(), self.absorbed.clone()]);
+        comm.sum_exact(&mut all);
+        let mut acc = ExactSum::new();
+        acc.add(in_pores);
+        for s in &all[..6] {
+            acc.merge(s);
+        }
+        acc.merge(&all[6]);
+        acc.add(-all[7].value());
+        acc.merge(&all[8]);
+        acc.add(-self.initial);
+        let err = acc.value().abs() / self.initial.abs().max(f64::MIN_POSITIVE);
+        self.max_error = self.max_error.max(err);
+        err
+    }
+}
+
+/// The setting shared by the two-phase models on one rank: the network view, the state, each
+/// unit's pc(s) law and role, the air pressure and the surface tension.
+#[derive(Debug, Clone)]
+pub struct TwoPhase {
+    pub net: FlowNetwork,
+    pub state: UnitState,
+    /// pc(s) law of each local unit (`None` for closed units).
+    pub law: Vec<Option<PcS>>,
+    pub role: Vec<Role>,
+    /// Whether each local unit touches an air reservoir.
+    pub air_wall: Vec<bool>,
+    /// Pressure of the air [Pa].
+    pub p_air: f64,
+    /// Air-water surface tension [N/m].
+    pub gamma: f64,
+    /// Wall conditions.
+    pub walls: [WallFlow; 6],
+}
+
+/// Role of a unit touching the walls `m`: the first water reservoir among them, or free. Errors
+/// when it also touches an air reservoir.
+fn role_of(walls: &[WallFlow; 6], m: WallMask, volume: f64, gid: u64) -> Result<(Role, bool), FlowError> {
+    let water = m.iter().find(|&w| matches!(walls[w], WallFlow::Water { .. }));
+    let air = m.iter().find(|&w| matches!(walls[w], WallFlow::Air { .. }));
+    if let (Some(w), Some(a)) = (water, air) {
+        return Err(FlowError::ReservoirsMeet { unit: gid, water: crate::case::WallSet::key(w), air: crate::case::WallSet::key(a) });
+    }
+    if !(volume > 0.0) {
+        return Ok((Role::Closed, false));
+    }
+    Ok((water.map_or(Role::Free, Role::Reservoir), air.is_some()))
+}
+
+impl TwoPhase {
+    /// The roles and laws of the units of `net`, and the initial state (docs/method.md §9.2): every
+    /// unit saturated at the water pressure p_air - initial_pc (a reservoir unit at its reservoir's
+    /// pressure), except that a unit touching the air reservoir whose threshold pressure is below
+    /// initial_pc holds an interface at s = S(initial_pc). Fails when no unit touching the air
+    /// reservoir can hold an interface at initial_pc, naming the lowest threshold pressure there.
+    /// Collective.
+    pub fn new(net: FlowNetwork, f: &FlowSection, surface_tension: f64, comm: &Comm) -> Result<Self, FlowError> {
+        let walls = f.walls.as_array();
+        let p_air = walls.iter().find_map(|w| w.air_pressure()).unwrap_or(0.0);
+        let n = net.units.len();
+        let mut role = Vec::with_capacity(n);
+        let mut air_wall = Vec::with_capacity(n);
+        let mut bad = u64::MAX;
+        let mut first_err = None;
+        for u in &net.units {
+            match role_of(&walls, u.walls, u.volume, u.gid) {
+                Ok((r, a)) => {
+                    role.push(r);
+                    air_wall.push(a);
+                }
+                Err(e) => {
+                    if u.gid < bad {
+                        bad = u.gid;
+                        first_err = Some(e);
+                    }
+                    role.push(Role::Closed);
+                    air_wall.push(false);
+                }
+            }
+        }
+        let worst = comm.min_u64(bad);
+        if worst != u64::MAX {
+            // The rank that holds the unit has the message; every rank reports the same unit.
+            return Err(first_err.filter(|_| worst == bad).unwrap_or(FlowError::ReservoirsMeet { unit: worst, water: "?", air: "?" }));
+        }
+        let law: Vec<Option<PcS>> =
+            net.units.iter().zip(&role).map(|(u, r)| if *r == Role::Closed { None } else { PcS::new(u.volume, u.n, surface_tension) }).collect();
+        let pc0 = f.initial_pc;
+        let mut st = UnitState { pressure: vec![0.0; n], saturation: vec![0.0; n], water: vec![0.0; n], phase: vec![UnitPhase::Saturated; n] };
+        let mut lowest = f64::INFINITY;
+        let mut entered = 0u64;
+        for i in 0..n {
+            let v = net.units[i].volume;
+            match role[i] {
+                Role::Closed => {
+                    st.pressure[i] = p_air - pc0;
+                }
+                Role::Reservoir(w) => {
+                    st.pressure[i] = walls[w].water_pressure(0.0).expect("a water reservoir");
+                    st.saturation[i] = 1.0;
+                    st.water[i] = v;
+                }
+                Role::Free => {
+                    let law = law[i].expect("a free unit has a law");
+                    st.pressure[i] = p_air - pc0;
+                    st.saturation[i] = 1.0;
+                    st.water[i] = v;
+                    if air_wall[i] {
+                        lowest = lowest.min(law.p_thr);
+                        if law.p_thr < pc0 {
+                            let s = law.saturation(pc0);
+                            st.saturation[i] = s;
+                            st.water[i] = s * v;
+                            st.phase[i] = if s < 1.0 { UnitPhase::Interface } else { UnitPhase::Saturated };
+                            if i < net.n_owned() && s < 1.0 {
+                                entered += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut e = [entered];
+        comm.sum_u64_in_place(&mut e);
+        let mut lo = [lowest];
+        comm.min_in_place(&mut lo);
+        if e[0] == 0 {
+            return Err(FlowError::NoAirEntry { initial_pc: pc0, lowest: lo[0] });
+        }
+        Ok(Self { net, state: st, law, role, air_wall, p_air, gamma: surface_tension, walls })
+    }
+
+    /// Water in the owned units, summed exactly over ranks [m^3] (collective).
+    pub fn water_in_pores(&self, comm: &Comm) -> f64 {
+        let mut s = [ExactSum::new()];
+        for &w in &self.state.water[..self.net.n_owned()] {
+            s[0].add(w);
+        }
+        comm.sum_exact(&mut s);
+        s[0].value()
+    }
+
+    /// The averaged figures of the current state (collective; docs/method.md §11).
+    pub fn figures(&self, s_min: f64, comm: &Comm) -> Figures {
+        let n = self.net.n_owned();
+        let st = &self.state;
+        // Exact sums: void, water, sum sVp, interfacial area, sum a p, counts.
+        let mut sums = vec![ExactSum::new(); 6];
+        let mut counts = [0u64; 3];
+        for i in 0..n {
+            if self.role[i] == Role::Closed {
+                continue;
+            }
+            let u = &self.net.units[i];
+            let (v, w, p) = (u.volume, st.water[i], st.pressure[i]);
+            sums[0].add(v);
+            sums[1].add(w);
+            sums[2].add(w * p);
+            if let (UnitPhase::Interface, Some(law)) = (st.phase[i], self.law[i]) {
+                let a = interfacial_area(&shape(u.n), v, law.body_radius, st.saturation[i], self.p_air - p, self.gamma, s_min);
+                sums[3].add(a);
+                sums[4].add(a * p);
+            }
+            match st.phase[i] {
+                UnitPhase::Saturated => counts[0] += 1,
+                UnitPhase::Interface => counts[1] += 1,
+                UnitPhase::Drained => counts[2] += 1,
+            }
+        }
+        comm.sum_exact(&mut sums);
+        comm.sum_u64_in_place(&mut counts);
+        let v: Vec<f64> = sums.iter().map(|s| s.value()).collect();
+        let p_vol = if v[1] > 0.0 { v[2] / v[1] } else { f64::NAN };
+        let p_int = if v[3] > 0.0 { v[4] / v[3] } else { f64::NAN };
+        let pc = self.p_air - if v[3] > 0.0 { p_int } else { p_vol };
+        Figures {
+            void_volume: v[0],
+            water_volume: v[1],
+            saturation: v[1] / v[0],
+            water_pressure_volume_avg: p_vol,
+            water_pressure_interface_avg: p_int,
+            capillary_pressure: pc,
+            interfacial_area: v[3],
+            saturated_units: counts[0],
+            interface_units: counts[1],
+            drained_units: counts[2],
+        }
+    }
+}
+
+/// The averaged figures of a two-phase state.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Figures {
+    /// Void volume of the flow units [m^3].
+    pub void_volume: f64,
+    /// Water in them [m^3].
+    pub water_volume: f64,
+    /// Global saturation Sw = sum W / sum V [-].
+    pub saturation: f64,
+    /// Volume-averaged water pressure sum s V p / sum s V [Pa].
+    pub water_pressure_volume_avg: f64,
+    /// Interface-area-averaged water pressure [Pa] (NaN without interfaces).
+    pub water_pressure_interface_avg: f64,
+    /// Capillary pressure p_air - the interface-averaged water pressure (the volume-averaged one
+    /// without interfaces) [Pa].
+    pub capillary_pressure: f64,
+    /// Air-water interfacial area [m^2].
+    pub interfacial_area: f64,
+    pub saturated_units: u64,
+    pub interface_units: u64,
+    pub drained_units: u64,
+}
