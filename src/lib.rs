@@ -24,4 +24,5 @@ pub mod linalg;
 pub mod par;
 pub mod pore;
 pub mod sim;
+pub mod swell;
 pub mod tri;

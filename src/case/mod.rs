@@ -38,6 +38,44 @@ pub struct Case {
     pub pores: Option<PoresSection>,
     /// Saturated flow through the pore units (needs `[pores]`); absent = no flow solve.
     pub flow: Option<FlowSection>,
+    /// Swelling of the grains (Eq. 12); absent = the grains keep their size.
+    pub swelling: Option<SwellingSection>,
+}
+
+/// Where the water a swelling grain takes in comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Wetting {
+    /// The bed is submerged in excess water: every grain is wetted all round (f_w = 1) and the
+    /// water is unlimited; no pore network and no flow solve.
+    Submerged,
+}
+
+/// Swelling of the grains by the first-order law of Eq. 12, dR/dt = f_w k0 (R_max - R)
+/// (`docs/method.md` §10).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SwellingSection {
+    /// Rate constant k0 [1/s]. Default 1 (the paper's runs #1 and #3).
+    pub k0: f64,
+    /// Largest radius over the dry radius, R_max / R0 [-]. Default 3.6 (the paper). The dry
+    /// radius R0 is `grains.diameter / 2`.
+    pub max_radius_ratio: f64,
+    /// Where the water comes from. Default `"submerged"`.
+    pub wetting: Wetting,
+}
+
+impl Default for SwellingSection {
+    fn default() -> Self {
+        Self { k0: 1.0, max_radius_ratio: 3.6, wetting: Wetting::Submerged }
+    }
+}
+
+impl SwellingSection {
+    /// The growth law of the case, with the dry radius `r_dry` [m].
+    pub fn law(&self, r_dry: f64) -> crate::swell::FirstOrder {
+        crate::swell::FirstOrder { k0: self.k0, r_max: self.max_radius_ratio * r_dry }
+    }
 }
 
 /// Flow condition of one wall (docs/method.md §9.2).

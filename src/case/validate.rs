@@ -279,6 +279,37 @@ impl Case {
             f.solver.validate().map_err(|e| bad("flow.solver", e, "see docs/case-reference.md"))?;
         }
 
+        if let Some(sw) = &self.swelling {
+            within("swelling.k0", sw.k0, sw.k0.is_finite() && (0.0..=1e4).contains(&sw.k0), "must be in [0, 1e4] [1/s]")?;
+            within(
+                "swelling.max_radius_ratio",
+                sw.max_radius_ratio,
+                sw.max_radius_ratio > 1.0 && sw.max_radius_ratio <= 10.0,
+                "must be in (1, 10] (R_max / R0; the paper's SAP: 3.6)",
+            )?;
+            if self.grains.diameter_spread > 0.0 {
+                return Err(bad(
+                    "grains.diameter_spread",
+                    self.grains.diameter_spread,
+                    "0 with [swelling]: R_max is max_radius_ratio x grains.diameter / 2 for every grain (per-grain dry radii are not kept yet)",
+                ));
+            }
+            match sw.wetting {
+                crate::case::Wetting::Submerged => {
+                    if r.max_steps == 0 {
+                        return Err(bad("run.max_steps", 0, ">= 1 with swelling.wetting = \"submerged\": the swelling bed is a DEM scene"));
+                    }
+                    if self.flow.is_some() || self.pores.is_some() {
+                        return Err(bad(
+                            "swelling.wetting",
+                            "submerged",
+                            "no [pores] or [flow] section: a submerged bed has unlimited water and no pore network (swelling from the pore water is not available yet)",
+                        ));
+                    }
+                }
+            }
+        }
+
         let o = &self.output;
         positive("output.progress_interval_s", o.progress_interval_s)?;
         if o.timeseries_every == 0 {

@@ -9,6 +9,7 @@
 //! stage. Every decision is taken from globally reduced values, so all ranks take the same one.
 
 mod flow;
+mod growth;
 mod measure;
 mod phase;
 mod stages;
@@ -53,6 +54,8 @@ pub enum SimError {
     InjectedFault { rank: usize, step: u64 },
     #[error("no measurement of step {step}: its force evaluation did not record the per-grain sums")]
     NotRecorded { step: u64 },
+    #[error("{0}")]
+    Setup(String),
 }
 
 /// Derived quantities of a case (what `swell-hpc info` prints).
@@ -332,6 +335,11 @@ impl Simulation {
     /// `[flow]` asks for it.
     pub fn plan(&self) -> Plan {
         let mut step = Vec::new();
+        // Growth before the DEM step: the step's halo update then carries the new radii to the
+        // ghosts before any force or measurement uses them.
+        if self.case.swelling.is_some() {
+            step.push(StageId::Growth);
+        }
         if self.case.run.max_steps > 0 {
             step.push(StageId::Dem);
         }
@@ -352,6 +360,26 @@ impl Simulation {
             }
         }
         Plan { step, end }
+    }
+
+    /// What the scene runs, in words, for `summary.json` (`physics`) and the start line.
+    pub fn physics(&self) -> Vec<String> {
+        let mut p = Vec::new();
+        if self.case.run.max_steps > 0 {
+            p.push("dem".to_string());
+        }
+        if let Some(sw) = &self.case.swelling {
+            p.push(match sw.wetting {
+                crate::case::Wetting::Submerged => format!("swelling (submerged: f_w = 1, unlimited water; k0 = {} 1/s)", sw.k0),
+            });
+        }
+        if self.case.pores.is_some() {
+            p.push("pore_units".to_string());
+        }
+        if let Some(f) = &self.case.flow {
+            p.push(format!("flow ({})", serde_json::to_value(f.model).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()));
+        }
+        p
     }
 
     /// Whether the run has reached its step cap (of DEM steps, when it takes any), its end time
@@ -399,6 +427,7 @@ impl Simulation {
         let start_step = self.step;
         let mut st = Stages {
             dem: DemStage::new(self, comm)?,
+            growth: None,
             flow: None,
             output: OutputStage::new(self),
             progress: ProgressStage::new(self),
@@ -411,6 +440,13 @@ impl Simulation {
             self.pipeline.invalidate();
             self.pipeline.prime(&mut self.grains, &mut self.contacts, &mut self.walls, &self.params, comm)?;
             st.output.start(self, io, comm)?;
+        }
+        if let Some(sw) = self.case.swelling.clone() {
+            let g = growth::GrowthStage::new(self, &sw, comm)?;
+            if self.restarted.is_none() {
+                g.write_row(self, io, comm)?;
+            }
+            st.growth = Some(g);
         }
         if self.two_phase() {
             let t = Instant::now();
@@ -431,6 +467,9 @@ impl Simulation {
         };
         let end = if end == EndReason::Interrupted || converged { end } else { EndReason::StepCap };
         st.output.finish(self, st.flow.as_ref(), end, io, comm)?;
+        if let (Some(g), false) = (&st.growth, end == EndReason::Interrupted || st.output.series_due(self.step)) {
+            g.write_row(self, io, comm)?;
+        }
         self.finish(&st, io, start_step, converged, end, migrations_at_start, comm)
     }
 
@@ -445,8 +484,18 @@ impl Simulation {
                 let t = Instant::now();
                 let end = match stage {
                     StageId::Dem => st.dem.run(self, measure, io, comm)?,
+                    StageId::Growth => {
+                        st.growth.as_mut().expect("a growth stage").run(self);
+                        None
+                    }
                     StageId::Flow => st.flow.as_mut().expect("a flow stage").run(self, io, comm)?,
-                    StageId::Output => st.output.run(self, st.flow.as_ref(), st.protocol.due(self.step), &mut ctx, io, comm).map(|_| None)?,
+                    StageId::Output => {
+                        st.output.run(self, st.flow.as_ref(), st.protocol.due(self.step), &mut ctx, io, comm)?;
+                        if let (Some(g), true) = (&st.growth, ctx.series_due) {
+                            g.write_row(self, io, comm)?;
+                        }
+                        None
+                    }
                     StageId::Progress => {
                         st.progress.run(self, st.flow.as_ref(), &ctx, io, comm, progress);
                         None
@@ -489,6 +538,9 @@ impl Simulation {
         if end != EndReason::Interrupted {
             self.end_stages(io, &mut extra, comm)?;
         }
+        if let Some(g) = &st.growth {
+            g.summary(self, &mut extra, comm);
+        }
         if let Some(fl) = &st.flow {
             summary::pore_summary(&mut extra, &fl.pores.assembly, 0.0, comm);
             fl.summary(&mut extra, comm);
@@ -500,6 +552,7 @@ impl Simulation {
         let mut summary = self.run_summary(comm, &f, &st.protocol.phase_ends);
         summary.merge(extra);
         summary.set("stages", self.plan().step.iter().chain(&self.plan().end).map(|s| s.name()).collect::<Vec<_>>());
+        summary.set("physics", self.physics());
         summary.set("migrations_during_run", comm.sum((self.pipeline.counters.migrations_in - migrations_at_start) as f64) as u64);
         if let Some((checked, drift)) = st.dem.monitor() {
             summary.set("conservation_checked_steps", self.step - f.start_step);
@@ -593,6 +646,7 @@ impl Simulation {
 /// [`Simulation`]'s).
 pub struct Stages {
     dem: DemStage,
+    growth: Option<growth::GrowthStage>,
     flow: Option<flow::FlowStage>,
     output: OutputStage,
     progress: ProgressStage,

@@ -282,7 +282,8 @@ impl CheckpointStage {
 
 /// The conservation check of `run.conservation_check`, every step: the grain count, and the momentum
 /// balance P(t) - P(0) = integral of (wall forces + M g) dt, the wall forces taken with the trapezoid
-/// rule, as velocity Verlet applies them. The balance holds to round-off when every force on the
+/// rule, as velocity Verlet applies them, gravity on the mass of the step (growing grains gain mass
+/// between steps, with their momentum kept). The balance holds to round-off when every force on the
 /// grains is a pair force, a wall's normal force or gravity: so it is checked only with frictionless
 /// walls (or none) and without local damping, which is not a pair force.
 struct ConservationMonitor {
@@ -323,7 +324,7 @@ impl ConservationMonitor {
         if self.momentum_checked {
             let dt = sim.params.dt;
             let now = Self::wall_push(&sim.walls);
-            self.impulse += (self.prev_push + now) * (0.5 * dt) + sim.params.gravity * (r0.total_mass * dt);
+            self.impulse += (self.prev_push + now) * (0.5 * dt) + sim.params.gravity * (m.total_mass * dt);
             self.prev_push = now;
             let scale = (r0.momentum_scale + m.momentum_scale + self.impulse.norm()).max(f64::MIN_POSITIVE);
             let drift = (m.momentum - r0.momentum - self.impulse).norm() / scale;

@@ -8,6 +8,8 @@ use serde::ser::SerializeMap;
 pub enum StageId {
     /// One DEM step of the grains (stage 1 of Fig. 2).
     Dem,
+    /// Growth of the grains over the coming DEM step (stage 4 of Fig. 2, Eq. 12).
+    Growth,
     /// One step of the two-phase flow on the pore units (stage 3; the pore-unit assembly is built
     /// when the run starts), or the whole quasi-static drainage.
     Flow,
@@ -27,7 +29,8 @@ pub enum StageId {
 
 impl StageId {
     /// Every stage, in loop order.
-    pub const ALL: [StageId; 8] = [
+    pub const ALL: [StageId; 9] = [
+        StageId::Growth,
         StageId::Dem,
         StageId::Flow,
         StageId::PoreAssembly,
@@ -42,6 +45,7 @@ impl StageId {
     pub fn name(self) -> &'static str {
         match self {
             StageId::Dem => "dem",
+            StageId::Growth => "growth",
             StageId::Flow => "flow",
             StageId::PoreAssembly => "pore_assembly",
             StageId::SaturatedFlow => "saturated_flow",
