@@ -39,8 +39,14 @@ struct RunArgs {
 enum Command {
     /// Run a case (same as giving the case file alone).
     Run(RunArgs),
-    /// Validate a case file and exit.
-    Check { case: PathBuf },
+    /// Validate a case file and exit: its keys, its packing file, its time step and loads against
+    /// the physics, and its memory estimate.
+    Check {
+        case: PathBuf,
+        /// Ranks the run will use (the memory estimate is per rank); default: the ranks of this call.
+        #[arg(long)]
+        ranks: Option<usize>,
+    },
     /// Print derived quantities of a case (time steps, solid volume, expected box size).
     Info { case: PathBuf },
     /// DEM benchmark: run a case (by default cases/bench-dem.toml) without per-step output and report
@@ -110,10 +116,24 @@ enum Done {
 fn dispatch(cli: Cli, comm: &Comm) -> Result<Done, String> {
     let root = comm.is_root();
     match cli.command {
-        Some(Command::Check { case }) => {
-            load(&case)?;
+        Some(Command::Check { case, ranks }) => {
+            let c = load(&case)?;
+            let ranks = ranks.unwrap_or(comm.size()).max(1);
+            let pre = swell_hpc::sim::preflight::preflight(&c, ranks, None).map_err(|e| e.to_string())?;
             if root {
-                println!("{}: ok", case.display());
+                let m = &pre.memory;
+                let dt = if c.run.max_steps > 0 {
+                    format!("dt = {:.4e} s = {:.3} x the Rayleigh critical step; ", pre.dt, pre.dt / pre.rayleigh_dt)
+                } else {
+                    String::new()
+                };
+                println!(
+                    "{}: ok ({dt}{} grains; memory estimate {:.3} GB on the busiest of {} rank(s))",
+                    case.display(),
+                    m.grains,
+                    m.per_rank_gb(),
+                    m.ranks
+                );
             }
             Ok(Done::Finished)
         }

@@ -27,13 +27,32 @@ fn a_good_file_passes_check() {
     assert!(ok, "{err}");
 }
 
+/// Every shipped case passes `check`. The cases that read the `packing.txt` another shipped case
+/// writes are refused, naming the path, until that case has run; they are then checked on a
+/// packing of their own, written for the test.
 #[test]
 fn shipped_cases_pass_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let pk = dir.path().join("packing.txt");
+    write_packing(&pk, &packing(300, 7));
     for f in std::fs::read_dir(root().join("cases")).unwrap() {
         let p = f.unwrap().path();
         if p.extension().is_some_and(|e| e == "toml") {
             let (ok, _, err) = run_bin(&["check", p.to_str().unwrap()]);
-            assert!(ok, "{}: {err}", p.display());
+            if ok {
+                continue;
+            }
+            let text = std::fs::read_to_string(&p).unwrap();
+            // The packing another shipped case writes: `path = "../out/CASE/packing.txt"`.
+            let produced = text
+                .split('"')
+                .find(|s| s.starts_with("../out/") && s.ends_with("/packing.txt"))
+                .unwrap_or_else(|| panic!("{}: {err}", p.display()));
+            assert!(err.contains("protocol.initial.path") && err.contains(&produced[3..]), "{}: {err}", p.display());
+            let copy = dir.path().join(p.file_name().unwrap());
+            std::fs::write(&copy, text.replace(produced, pk.to_str().unwrap())).unwrap();
+            let (ok, _, err) = run_bin(&["check", copy.to_str().unwrap()]);
+            assert!(ok, "{} on a packing of its own: {err}", p.display());
         }
     }
 }

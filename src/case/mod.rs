@@ -8,12 +8,14 @@
 //! Units: SI throughout (m, kg, s, Pa). Angles are given in degrees only here, in fields named `*_deg`,
 //! and converted once by the accessors.
 
+mod tables;
 mod validate;
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-pub use validate::{mean_sphere_volume, CaseError, MAX_RANDOM_PLACEMENT_FRACTION};
+pub use tables::key_at;
+pub use validate::{limits, mean_sphere_volume, CaseError, MAX_RANDOM_PLACEMENT_FRACTION};
 
 /// A whole case file.
 #[derive(Debug, Clone, Serialize, Deserialize, Default)]
@@ -78,9 +80,9 @@ impl SwellingSection {
     }
 }
 
-/// Flow condition of one wall (docs/method.md §9.2).
+/// Flow condition of one wall (docs/method.md §9.2), the table `{ kind = "...", ... }`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(try_from = "tables::WallFlowTable", into = "tables::WallFlowTable")]
 pub enum WallFlow {
     /// Impermeable to water and air (default).
     NoFlow,
@@ -88,19 +90,11 @@ pub enum WallFlow {
     /// reservoir's water pressure and never let air through. Either a constant `pressure` [Pa] or a
     /// `table` of (time [s], pressure [Pa]) rows, interpolated linearly and held constant beyond
     /// its ends.
-    Water {
-        #[serde(default)]
-        pressure: Option<f64>,
-        #[serde(default)]
-        table: Option<Vec<[f64; 2]>>,
-    },
+    Water { pressure: Option<f64>, table: Option<Vec<[f64; 2]>> },
     /// An air reservoir at `pressure` [Pa] (default 0, the reference of every water pressure): air
     /// enters a unit touching the wall when the capillary pressure exceeds the unit's threshold
     /// pressure. No water flows through the wall.
-    Air {
-        #[serde(default)]
-        pressure: f64,
-    },
+    Air { pressure: f64 },
 }
 
 impl Default for WallFlow {
@@ -489,11 +483,15 @@ pub struct RunSection {
     /// gravity, every wall open), that the total momentum is conserved; a violation stops the run.
     /// Costs two reductions per step; for tests and debugging.
     pub conservation_check: bool,
+    /// Largest memory one rank may use \[GB, 1e9 bytes\]; absent = what the node has available
+    /// (`MemAvailable` of `/proc/meminfo`, shared by the ranks on the node). The run is refused
+    /// before its heavy stages when the estimate of `sim::preflight` exceeds it.
+    pub max_memory_gb: Option<f64>,
 }
 
 impl Default for RunSection {
     fn default() -> Self {
-        Self { name: "case".into(), seed: 1, max_steps: 2_000_000, end_time: None, conservation_check: false }
+        Self { name: "case".into(), seed: 1, max_steps: 2_000_000, end_time: None, conservation_check: false, max_memory_gb: None }
     }
 }
 
@@ -535,9 +533,9 @@ impl Default for GrainSection {
     }
 }
 
-/// How one wall behaves.
+/// How one wall behaves, the table `{ mode = "...", ... }`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "mode", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(try_from = "tables::WallTable", into = "tables::WallTable")]
 pub enum WallSpec {
     /// The wall stays where it is.
     Fixed,
@@ -596,8 +594,10 @@ impl WallSet {
 #[serde(deny_unknown_fields, default)]
 pub struct BoxSection {
     /// Lower corner of the initial box \[m\].
+    #[serde(deserialize_with = "tables::fixed")]
     pub origin: [f64; 3],
     /// Initial edge lengths \[m\]. Default: the paper's 10 mm cube.
+    #[serde(deserialize_with = "tables::fixed")]
     pub size: [f64; 3],
     /// Young's modulus of the walls \[Pa\]; absent = same as the grains.
     pub wall_young_modulus: Option<f64>,
@@ -634,7 +634,7 @@ pub enum CriticalStep {
 
 /// Damping model (selected with `model = "..."`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(try_from = "tables::DampingTable", into = "tables::DampingTable")]
 pub enum DampingSpec {
     /// No damping: energy is conserved up to the integrator's error (and friction).
     None,
@@ -661,6 +661,7 @@ pub struct DemSection {
     /// few dozen steps in a quasi-static bed, and few extra pairs.
     pub skin_fraction: f64,
     /// Gravitational acceleration [m/s^2]. Default: none (the dry packing is isotropically compacted).
+    #[serde(deserialize_with = "tables::fixed")]
     pub gravity: [f64; 3],
     /// Damping model.
     pub damping: DampingSpec,
@@ -701,20 +702,20 @@ impl Default for DemSection {
     }
 }
 
-/// Where the initial grains come from.
+/// Where the initial grains come from (`{ kind = "...", ... }`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(try_from = "tables::InitialTable", into = "tables::InitialTable")]
 pub enum InitialSpec {
     /// Random positions without overlap inside the initial box, grains at rest (seeded).
     Random,
-    /// A packing text file (`x y z r` per line, SI); a `# box` header line, if present, sets the box.
-    /// A relative path is taken relative to the case file.
+    /// A packing text file (`x y z r` per line, SI) with its `# box x0 y0 z0 x1 y1 z1` line, which
+    /// sets the box (required). A relative path is taken relative to the case file.
     File { path: PathBuf },
 }
 
-/// What the run does.
+/// What the run does (the table `[protocol.procedure]`, `kind = "..."`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(try_from = "tables::ProcedureTable", into = "tables::ProcedureTable")]
 pub enum ProtocolSpec {
     /// Plain DEM dynamics until `run.end_time` or `run.max_steps`.
     Dynamics,
@@ -722,43 +723,36 @@ pub enum ProtocolSpec {
     /// `stress_tolerance` of the target and the unbalanced-force ratio below `unbalanced_tolerance`.
     Compaction {
         /// Relative stress tolerance on every servo wall [-]. Default 0.01.
-        #[serde(default = "default_tol")]
         stress_tolerance: f64,
         /// Unbalanced-force ratio to reach [-]. Default 0.01.
-        #[serde(default = "default_tol")]
         unbalanced_tolerance: f64,
         /// Friction angle used while compacting \[deg\]; the grains' own angle is restored afterwards
         /// and the packing re-equilibrated. Absent = compact with the grains' own friction.
-        #[serde(default)]
         compaction_friction_deg: Option<f64>,
         /// Porosity the packing is expected to reach [-] (used by `info` for the expected box size,
         /// and reported beside the measured porosity).
-        #[serde(default)]
         target_porosity: Option<f64>,
         /// Steps between convergence checks. Default 100.
-        #[serde(default = "default_check")]
         check_interval: u64,
         /// Servo gain [-]: fraction of the stress error, converted to a wall displacement through the
         /// wall's contact stiffness, that a servo wall moves per step. Default 0.5.
-        #[serde(default = "default_gain")]
         servo_gain: f64,
         /// Largest servo wall speed [m/s]. Default 0.02 m/s, far below the wave speed sqrt(E/rho)
         /// (about 3 m/s for the SAP beads), so that compaction stays quasi-static.
-        #[serde(default = "default_speed")]
         max_wall_speed: f64,
     },
 }
 
-fn default_tol() -> f64 {
+pub(crate) fn default_tol() -> f64 {
     0.01
 }
-fn default_check() -> u64 {
+pub(crate) fn default_check() -> u64 {
     100
 }
-fn default_gain() -> f64 {
+pub(crate) fn default_gain() -> f64 {
     0.5
 }
-fn default_speed() -> f64 {
+pub(crate) fn default_speed() -> f64 {
     0.02
 }
 
@@ -811,7 +805,7 @@ impl Default for OutputSection {
 impl Case {
     /// Parses TOML text and validates it. `base` is the directory relative paths refer to.
     pub fn from_toml_str(text: &str, base: &Path) -> Result<Case, CaseError> {
-        let mut case: Case = toml::from_str(text).map_err(|e| CaseError::Parse(e.to_string()))?;
+        let mut case: Case = toml::from_str(text).map_err(|e| CaseError::Parse(tables::parse_error(text, &e)))?;
         if let InitialSpec::File { path } = &mut case.protocol.initial {
             if path.is_relative() {
                 *path = base.join(&*path);
@@ -827,6 +821,52 @@ impl Case {
             .map_err(|e| CaseError::Io { path: path.to_path_buf(), message: e.to_string() })?;
         let base = path.parent().unwrap_or(Path::new("."));
         Self::from_toml_str(&text, base)
+    }
+
+    /// The physics of the case, as canonical JSON (keys sorted), and its FNV-1a hash: every key
+    /// except those that only name, bound or record the run (`run.name`, `run.max_steps`,
+    /// `run.end_time`, `run.conservation_check`, `run.max_memory_gb`, `[output]`, `[checkpoint]`,
+    /// `flow.dynamic.max_steps`, the solvers' print levels, `pores.write_mesh`), the slab axis
+    /// (a decomposition, not physics) and the packing file's path (its grains are in the
+    /// checkpoint). A checkpoint carries it, so that a restart continues only the case it came from.
+    pub fn physics_fingerprint(&self) -> (u64, String) {
+        let mut v = serde_json::to_value(self).unwrap_or(serde_json::Value::Null);
+        let file = matches!(self.protocol.initial, InitialSpec::File { .. });
+        let drop = |v: &mut serde_json::Value, path: &[&str]| {
+            let (last, parents) = path.split_last().expect("a key");
+            let mut at = Some(v);
+            for p in parents {
+                at = at.and_then(|x| x.get_mut(*p));
+            }
+            if let Some(serde_json::Value::Object(m)) = at {
+                m.remove(*last);
+            }
+        };
+        for path in [
+            &["run", "name"][..],
+            &["run", "max_steps"],
+            &["run", "end_time"],
+            &["run", "conservation_check"],
+            &["run", "max_memory_gb"],
+            &["output"],
+            &["checkpoint"],
+            &["dem", "slab_axis"],
+            &["protocol", "initial", "path"],
+            &["pores", "write_mesh"],
+            &["flow", "dynamic", "max_steps"],
+            &["flow", "solver", "print_level"],
+            &["flow", "solver", "amg", "print_level"],
+        ] {
+            drop(&mut v, path);
+        }
+        if file {
+            // Read from the file: the count and the initial speeds of random placement do not apply.
+            drop(&mut v, &["grains", "count"]);
+            drop(&mut v, &["grains", "initial_speed"]);
+        }
+        let text = v.to_string();
+        let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
+        (hash, text)
     }
 
     /// Friction coefficient of grain-grain contacts, tan(friction angle) [-].

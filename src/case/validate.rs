@@ -8,6 +8,51 @@ use std::path::PathBuf;
 /// stop at 0.30 so that placement never crawls towards the jamming limit.
 pub const MAX_RANDOM_PLACEMENT_FRACTION: f64 = 0.30;
 
+/// Bounds of the keys, each with its reason. They are wide enough for any granular material a DEM
+/// of spheres describes and narrow enough that no product of them overflows or underflows f64;
+/// the bounds that depend on several keys at once (the time step, speeds, stresses, wall masses)
+/// are checked from the physics in `sim::preflight`.
+pub mod limits {
+    /// Smallest grain diameter \[m\]: 1 um. Below it adhesion (van der Waals) dominates the
+    /// contact, which no model here has.
+    pub const MIN_DIAMETER: f64 = 1e-6;
+    /// Largest grain diameter \[m\]: 1 m (boulders).
+    pub const MAX_DIAMETER: f64 = 1.0;
+    /// Grain density \[kg/m^3\]: from aerogel beads (~1) to beyond the densest metals (22 600).
+    pub const DENSITY: (f64, f64) = (1.0, 1e5);
+    /// Young's modulus \[Pa\]: from the softest hydrogels (~1 Pa) to diamond (1.2e12 Pa).
+    pub const YOUNG_MODULUS: (f64, f64) = (1.0, 1.2e12);
+    /// Largest number of grains: the triangulation and the contact lists use 32-bit handles, and a
+    /// rank holds a few times its grains in cells.
+    pub const MAX_GRAINS: usize = 1_000_000_000;
+    /// Largest |coordinate| of the box in a run with DEM steps, in smallest diameters: f64 then
+    /// still resolves 1e-6 of a diameter (2^-52 x 4e9 = 9e-7), enough for contact overlaps of
+    /// 1e-4 d to be resolved to 1 %.
+    pub const MAX_COORDINATE_DIAMETERS: f64 = 4e9;
+    /// The same for a rigid scene (`run.max_steps = 0`): the pore assembly computes relative to the
+    /// box, so only the input's own rounding (2^-52 x 1e12 = 2e-4 of a diameter) limits it.
+    pub const MAX_COORDINATE_DIAMETERS_RIGID: f64 = 1e12;
+
+    /// The coordinate bound of [`MAX_COORDINATE_DIAMETERS`] or [`MAX_COORDINATE_DIAMETERS_RIGID`].
+    pub fn max_coordinate_diameters(dem_steps: bool) -> f64 {
+        if dem_steps {
+            MAX_COORDINATE_DIAMETERS
+        } else {
+            MAX_COORDINATE_DIAMETERS_RIGID
+        }
+    }
+    /// Largest |pressure| of a water or air reservoir, of `flow.initial_pc` and of the drainage
+    /// pressures \[Pa\]: 1e8 Pa (1000 bar). Beyond it water is not the incompressible fluid of the
+    /// model (its compressibility, 4.6e-10 /Pa, changes its volume by 5 %).
+    pub const MAX_PRESSURE: f64 = 1e8;
+    /// Water viscosity \[Pa s\]: from gases (1.8e-5 for air) to pastes (1e6).
+    pub const VISCOSITY: (f64, f64) = (1e-6, 1e6);
+    /// Largest surface tension \[N/m\]: 1 N/m, above mercury's 0.485 (the highest common liquid).
+    pub const MAX_SURFACE_TENSION: f64 = 1.0;
+    /// Longest run name (it names files).
+    pub const MAX_NAME_LEN: usize = 100;
+}
+
 /// Why a case was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum CaseError {
@@ -28,8 +73,14 @@ fn positive(key: &str, value: f64) -> Result<(), CaseError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(bad(key, value, "must be a finite number > 0"))
+        Err(bad(key, num(value), "must be a finite number > 0"))
     }
+}
+
+/// A number as the case file would write it: shortest round-trip form, with an exponent when it
+/// is very large or small (`1e-20`, not twenty zeros).
+pub(crate) fn num(x: f64) -> String {
+    format!("{x:?}")
 }
 
 /// `value` must be finite and inside the interval written in `allowed`, tested by `ok`.
@@ -37,7 +88,31 @@ fn within(key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), CaseErro
     if value.is_finite() && ok {
         Ok(())
     } else {
-        Err(bad(key, value, allowed))
+        Err(bad(key, num(value), allowed))
+    }
+}
+
+/// `value` must be finite and in [lo, hi].
+fn between(key: &str, value: f64, (lo, hi): (f64, f64), unit: &str) -> Result<(), CaseError> {
+    within(key, value, value >= lo && value <= hi, &format!("must be in [{lo:e}, {hi:e}] {unit}"))
+}
+
+/// A run name must be a plain file name: it names `NAME.h5` inside the output folder.
+fn file_name(key: &str, name: &str) -> Result<(), CaseError> {
+    let ok_char = |c: char| c.is_alphanumeric() || matches!(c, '-' | '_' | '.' | '+');
+    let first_ok = name.chars().next().is_some_and(|c| c.is_alphanumeric() || c == '_');
+    if first_ok && name.chars().all(ok_char) && name.chars().count() <= limits::MAX_NAME_LEN {
+        Ok(())
+    } else {
+        Err(bad(
+            key,
+            format!("{name:?}"),
+            &format!(
+                "must be a plain file name of 1 to {} letters, digits, `-`, `_`, `.` or `+`, starting with a letter, \
+                 a digit or `_` (it names NAME.h5 inside the output folder; no `/`, no `..`)",
+                limits::MAX_NAME_LEN
+            ),
+        ))
     }
 }
 
@@ -53,6 +128,10 @@ impl Case {
     /// Checks every range; the first violation is returned.
     pub fn validate(&self) -> Result<(), CaseError> {
         let r = &self.run;
+        file_name("run.name", &r.name)?;
+        if let Some(m) = r.max_memory_gb {
+            positive("run.max_memory_gb", m)?;
+        }
         if r.max_steps == 0 && self.pores.is_none() {
             return Err(bad("run.max_steps", 0, "must be >= 1 (0 only for a rigid scene with a [pores] section)"));
         }
@@ -62,21 +141,50 @@ impl Case {
 
         let g = &self.grains;
         positive("grains.diameter", g.diameter)?;
+        between("grains.diameter", g.diameter, (limits::MIN_DIAMETER, limits::MAX_DIAMETER), "m")?;
         within("grains.diameter_spread", g.diameter_spread, (0.0..1.0).contains(&g.diameter_spread), "must be in [0, 1)")?;
-        positive("grains.density", g.density)?;
-        positive("grains.young_modulus", g.young_modulus)?;
+        let (d_min, d_max) = (g.diameter * (1.0 - g.diameter_spread), g.diameter * (1.0 + g.diameter_spread));
+        if d_min < limits::MIN_DIAMETER || d_max > limits::MAX_DIAMETER {
+            let s_max = (1.0 - limits::MIN_DIAMETER / g.diameter).min(limits::MAX_DIAMETER / g.diameter - 1.0);
+            return Err(bad(
+                "grains.diameter_spread",
+                num(g.diameter_spread),
+                &format!(
+                    "the diameters d (1 +- spread) = [{d_min:e}, {d_max:e}] m must lie in [{:e}, {:e}] m: a spread <= {s_max:.6} works",
+                    limits::MIN_DIAMETER,
+                    limits::MAX_DIAMETER
+                ),
+            ));
+        }
+        between("grains.density", g.density, limits::DENSITY, "kg/m^3")?;
+        between("grains.young_modulus", g.young_modulus, limits::YOUNG_MODULUS, "Pa")?;
         poisson("grains.poisson_ratio", g.poisson_ratio)?;
         friction_angle("grains.friction_deg", g.friction_deg)?;
         within("grains.initial_speed", g.initial_speed, g.initial_speed >= 0.0, "must be a speed >= 0 in m/s")?;
 
         let b = &self.box_;
+        let coord = limits::max_coordinate_diameters(r.max_steps > 0);
+        let reach = coord * d_min;
         for k in 0..3 {
             let axis = ["x", "y", "z"][k];
             positive(&format!("box.size[{k}] ({axis})"), b.size[k])?;
             within(&format!("box.origin[{k}] ({axis})"), b.origin[k], true, "must be a finite number")?;
+            let far = b.origin[k].abs().max((b.origin[k] + b.size[k]).abs());
+            if !(far <= reach) {
+                let (key, value) =
+                    if b.origin[k].abs() > reach { (format!("box.origin[{k}] ({axis})"), b.origin[k]) } else { (format!("box.size[{k}] ({axis})"), b.size[k]) };
+                return Err(bad(
+                    &key,
+                    num(value),
+                    &format!(
+                        "the box reaches {far:e} m from 0 on {axis}; coordinates must stay within {coord:e} smallest diameters \
+                         = {reach:e} m of 0 (box.origin + box.size), where f64 still resolves the contacts"
+                    ),
+                ));
+            }
         }
         if let Some(e) = b.wall_young_modulus {
-            positive("box.wall_young_modulus", e)?;
+            between("box.wall_young_modulus", e, limits::YOUNG_MODULUS, "Pa")?;
         }
         if let Some(nu) = b.wall_poisson_ratio {
             poisson("box.wall_poisson_ratio", nu)?;
@@ -152,8 +260,20 @@ impl Case {
         }
 
         if self.protocol.initial == InitialSpec::Random {
-            if g.count == 0 {
-                return Err(bad("grains.count", 0, "must be >= 1"));
+            if g.count == 0 || g.count > limits::MAX_GRAINS {
+                return Err(bad("grains.count", g.count, &format!("must be in [1, {}]", limits::MAX_GRAINS)));
+            }
+            let edge = b.size.iter().copied().fold(f64::INFINITY, f64::min);
+            if d_max >= edge {
+                return Err(bad(
+                    "grains.diameter",
+                    num(g.diameter),
+                    &format!(
+                        "the largest grain, d (1 + spread) = {d_max:e} m, must be smaller than the smallest box edge {edge:e} m \
+                         (box.size): a diameter < {:e} m works",
+                        edge / (1.0 + g.diameter_spread)
+                    ),
+                ));
             }
             let fraction = self.random_placement_fraction();
             if fraction > MAX_RANDOM_PLACEMENT_FRACTION {
@@ -177,8 +297,13 @@ impl Case {
         within("checkpoint.wall_interval_s", ck.wall_interval_s, ck.wall_interval_s >= 0.0, "must be >= 0 (0 = off)")?;
 
         if let Some(p) = &self.pores {
-            positive("pores.entry_factor", p.entry_factor)?;
-            positive("pores.surface_tension", p.surface_tension)?;
+            within("pores.entry_factor", p.entry_factor, p.entry_factor > 0.0 && p.entry_factor <= 10.0, "must be in (0, 10] (2 for inscribed radii, 1 for MS-P)")?;
+            within(
+                "pores.surface_tension",
+                p.surface_tension,
+                p.surface_tension > 0.0 && p.surface_tension <= limits::MAX_SURFACE_TENSION,
+                &format!("must be in (0, {}] N/m", limits::MAX_SURFACE_TENSION),
+            )?;
             within("pores.final_ratio", p.final_ratio, p.final_ratio > 0.0 && p.final_ratio <= 50.0, "must be in (0, 50]")?;
             within("pores.wall_gap_fraction", p.wall_gap_fraction, p.wall_gap_fraction >= 0.0, "must be >= 0")?;
             within("pores.throat_length_floor", p.throat_length_floor, p.throat_length_floor >= 0.0, "must be >= 0 (in hydraulic diameters)")?;
@@ -193,21 +318,25 @@ impl Case {
             if self.pores.is_none() {
                 return Err(bad("flow", "present", "needs a [pores] section (the flow runs on the pore units)"));
             }
-            positive("flow.viscosity", f.viscosity)?;
+            between("flow.viscosity", f.viscosity, limits::VISCOSITY, "Pa s")?;
+            let pmax = limits::MAX_PRESSURE;
+            let pressure_ok = |key: &str, p: f64| {
+                within(key, p, p.abs() <= pmax, &format!("must be a finite pressure with |p| <= {pmax:e} Pa (1000 bar; beyond it water is not incompressible)"))
+            };
             use crate::case::{FlowModel, WallFlow};
             let walls = f.walls.as_array();
             for (name, w) in ["x_min", "x_max", "y_min", "y_max", "z_min", "z_max"].iter().zip(&walls) {
                 match w {
                     WallFlow::Water { pressure, table } => match (pressure, table) {
-                        (Some(p), None) => within(&format!("flow.walls.{name}.pressure"), *p, true, "must be a finite pressure [Pa]")?,
+                        (Some(p), None) => pressure_ok(&format!("flow.walls.{name}.pressure"), *p)?,
                         (None, Some(rows)) => {
                             let key = format!("flow.walls.{name}.table");
                             if rows.is_empty() {
                                 return Err(bad(&key, "[]", "needs at least one (time [s], pressure [Pa]) row"));
                             }
                             for (k, r) in rows.iter().enumerate() {
-                                if !(r[0].is_finite() && r[1].is_finite()) {
-                                    return Err(bad(&key, format!("row {k} = {r:?}"), "finite (time [s], pressure [Pa]) rows"));
+                                if !(r[0].is_finite() && r[1].is_finite() && r[1].abs() <= pmax) {
+                                    return Err(bad(&key, format!("row {k} = {r:?}"), &format!("finite (time [s], pressure [Pa]) rows with |p| <= {pmax:e} Pa")));
                                 }
                                 if k > 0 && r[0] <= rows[k - 1][0] {
                                     return Err(bad(&key, format!("row {k} at t = {}", r[0]), "times must increase from row to row"));
@@ -216,8 +345,8 @@ impl Case {
                         }
                         _ => return Err(bad(&format!("flow.walls.{name}"), "water", "needs exactly one of `pressure` (Pa) or `table` ((t, p) rows)")),
                     },
-                    WallFlow::Air { pressure } => {
-                        within(&format!("flow.walls.{name}.pressure"), *pressure, true, "must be a finite pressure [Pa]")?;
+                    WallFlow::Air { pressure: p_air } => {
+                        pressure_ok(&format!("flow.walls.{name}.pressure"), *p_air)?;
                         if f.model == FlowModel::Saturated {
                             return Err(bad(&format!("flow.walls.{name}"), "air", "needs a two-phase model (flow.model = \"quasi_static\" or \"dynamic\")"));
                         }
@@ -241,6 +370,7 @@ impl Case {
                     return Err(bad("flow.walls", "no air reservoir", "a two-phase model needs a wall with `kind = \"air\"`, where air enters"));
                 }
                 positive("flow.initial_pc", f.initial_pc)?;
+                pressure_ok("flow.initial_pc", f.initial_pc)?;
             }
             let q = &f.quasi_static;
             if let crate::case::PcSteps::Events(word) = &q.steps {
@@ -249,12 +379,13 @@ impl Case {
                 }
             }
             if let crate::case::PcSteps::List(pcs) = &q.steps {
-                if pcs.is_empty() || pcs.iter().any(|p| !(p.is_finite() && *p > 0.0)) || pcs.windows(2).any(|w| w[1] <= w[0]) {
-                    return Err(bad("flow.quasi_static.steps", format!("{pcs:?}"), "positive capillary pressures [Pa], ascending"));
+                if pcs.is_empty() || pcs.iter().any(|p| !(p.is_finite() && *p > 0.0 && *p <= pmax)) || pcs.windows(2).any(|w| w[1] <= w[0]) {
+                    return Err(bad("flow.quasi_static.steps", format!("{pcs:?}"), &format!("positive capillary pressures <= {pmax:e} Pa, ascending")));
                 }
             }
             if let Some(p) = q.pc_max {
                 positive("flow.quasi_static.pc_max", p)?;
+                pressure_ok("flow.quasi_static.pc_max", p)?;
             }
             let d = &f.dynamic;
             within("flow.dynamic.max_saturation_change", d.max_saturation_change, d.max_saturation_change > 0.0 && d.max_saturation_change <= 0.5, "must be in (0, 0.5]")?;
@@ -276,7 +407,10 @@ impl Case {
                 within("flow.clamp.min", c.min, c.min >= 0.0, "must be >= 0")?;
                 within("flow.clamp.max", c.max, c.max > c.min, "must be > flow.clamp.min")?;
             }
-            f.solver.validate().map_err(|e| bad("flow.solver", e, "see docs/case-reference.md"))?;
+            f.solver.validate().map_err(|e| match e {
+                crate::linalg::LinalgError::InvalidParameter { key, value, allowed } => bad(&format!("flow.solver.{key}"), value, &allowed),
+                e => bad("flow.solver", e, "see docs/case-reference.md"),
+            })?;
         }
 
         if let Some(sw) = &self.swelling {

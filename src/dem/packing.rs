@@ -26,8 +26,17 @@ pub fn random_placement(
     let mut radii: Vec<f64> = (0..count).map(|_| 0.5 * diameter * (1.0 + spread * (2.0 * rng.gen::<f64>() - 1.0))).collect();
     radii.sort_by(|a, b| b.total_cmp(a));
     let r_max = radii.first().copied().unwrap_or(0.0);
+    // Cells at least one largest diameter wide (a new grain can only overlap grains of its own and
+    // the adjacent cells), and never more than 64 cells per grain: a sparse population in a
+    // large box would otherwise ask for more cells than memory holds (or than usize counts).
     let h = 2.0 * r_max;
-    let dims: [usize; 3] = std::array::from_fn(|a| ((size[a] / h).floor() as usize).max(1));
+    let mut dims_f: [f64; 3] = std::array::from_fn(|a| (size[a] / h).floor().clamp(1.0, 1e15));
+    let cap = 64.0 * count as f64 + 4096.0;
+    while dims_f.iter().product::<f64>() > cap {
+        let a = (0..3).max_by(|&a, &b| dims_f[a].total_cmp(&dims_f[b])).expect("three axes");
+        dims_f[a] = (dims_f[a] / 2.0).floor().max(1.0);
+    }
+    let dims: [usize; 3] = dims_f.map(|d| d as usize);
     let mut cells: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
     let cell_of = |x: &Vector3<f64>| -> [usize; 3] {
         std::array::from_fn(|a| ((((x[a] - origin[a]) / size[a]) * dims[a] as f64) as usize).min(dims[a] - 1))
@@ -123,6 +132,9 @@ mod tests {
             }
         }
         let again = random_placement(2000, 0.05, 0.3, [0.0; 3], [1.0, 1.0, 0.5], 1000.0, 7).unwrap();
+        // A few grains in a box of 1e12 diameters: a handful of cells, not 1e36.
+        let sparse = random_placement(3, 1e-6, 0.0, [0.0; 3], [1e6, 1e-5, 1e-5], 1000.0, 7).unwrap();
+        assert_eq!(sparse.len(), 3);
         assert_eq!(g, again);
         let other = random_placement(2000, 0.05, 0.3, [0.0; 3], [1.0, 1.0, 0.5], 1000.0, 8).unwrap();
         assert_ne!(g.pos, other.pos);

@@ -5,7 +5,9 @@
 //! mass, inertia, material), the non-zero tangential histories of grain pairs (each once) and of
 //! grain-wall contacts, the walls (mode is in the case; position, velocity, force, stiffness), time,
 //! step, protocol phase, the grain friction in force, the seed, and how many time-series rows and
-//! snapshots the run file held. Forces are stored because velocity Verlet needs F(t) to start the
+//! snapshots the run file held, and the physics of the case that wrote it (`case_physics`, the
+//! canonical JSON of [`crate::case::Case::physics_fingerprint`], and its hash `fingerprint`), so that
+//! a restart continues only the case it came from. Forces are stored because velocity Verlet needs F(t) to start the
 //! next step; re-evaluating them would advance the tangential springs a second time.
 //!
 //! Atomicity: the file is written as `NAME.tmp` and renamed by rank 0 once every rank has closed it,
@@ -24,7 +26,8 @@ use std::path::{Path, PathBuf};
 const SERIES_ROWS: &str = "series_rows:";
 
 /// Format version written into every checkpoint.
-pub const VERSION: u64 = 2;
+/// 3: the case's physics fingerprint.
+pub const VERSION: u64 = 3;
 
 /// Run-level data of a checkpoint.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,6 +48,9 @@ pub struct Meta {
     pub flow_snapshots: u64,
     /// Wall positions \[m\], velocities [m/s], forces \[N\], stiffnesses [N/m].
     pub walls: [[f64; 6]; 4],
+    /// Hash and canonical JSON of the physics keys of the case that wrote the checkpoint.
+    pub fingerprint: u64,
+    pub physics: String,
 }
 
 /// What a restart reads: this rank's block of the grains, and the histories that involve them.
@@ -129,6 +135,11 @@ fn write_content(f: &hdf5::File, tmp: &Path, g: &Grains, c: &Contacts, meta: &Me
         scalar_u("snapshots", meta.snapshots)?;
         scalar_u("flow_snapshots", meta.flow_snapshots)?;
         scalar_u("ranks", comm.size() as u64)?;
+        scalar_u("fingerprint", meta.fingerprint)?;
+        let ds = f.new_dataset::<u8>().shape(meta.physics.len()).create("case_physics").map_err(&h)?;
+        if comm.is_root() {
+            ds.write(meta.physics.as_bytes()).map_err(&h)?;
+        }
         f.new_attr::<f64>().create("time").map_err(&h)?.write_scalar(&meta.time).map_err(&h)?;
         f.new_attr::<f64>().create("friction").map_err(&h)?.write_scalar(&meta.friction).map_err(&h)?;
         let walls: Vec<f64> = meta.walls.iter().flatten().copied().collect();
@@ -280,6 +291,8 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
         snapshots: au("snapshots")?,
         flow_snapshots: au("flow_snapshots")?,
         walls,
+        fingerprint: au("fingerprint")?,
+        physics: String::from_utf8_lossy(&f.dataset("case_physics").map_err(&h)?.read_raw::<u8>().map_err(&h)?).into_owned(),
     };
     let gr = f.group("grains").map_err(&h)?;
     let ids: Vec<u64> = gr.dataset("id").map_err(&h)?.read_raw().map_err(&h)?;

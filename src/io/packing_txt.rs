@@ -17,6 +17,10 @@ pub struct TextPacking {
     pub radius: Vec<f64>,
     /// Box corners (lower, upper) \[m\], if the file has a `# box` line.
     pub bounds: Option<([f64; 3], [f64; 3])>,
+    /// Line of the file (1-based) of each grain, for messages.
+    pub line: Vec<usize>,
+    /// Line of the `# box` line, if any.
+    pub bounds_line: Option<usize>,
 }
 
 /// Writes grains (already in id order) and the box to `path`, atomically.
@@ -35,7 +39,7 @@ pub fn write(path: &Path, pos: &[Vector3<f64>], radius: &[f64], bounds: ([f64; 3
 pub fn read(path: &Path) -> Result<TextPacking, DemError> {
     let err = |line: usize, message: String| DemError::PackingFile { path: path.display().to_string(), line, message };
     let text = std::fs::read_to_string(path).map_err(|e| err(0, e.to_string()))?;
-    let mut out = TextPacking { pos: Vec::new(), radius: Vec::new(), bounds: None };
+    let mut out = TextPacking { pos: Vec::new(), radius: Vec::new(), bounds: None, line: Vec::new(), bounds_line: None };
     for (k, line) in text.lines().enumerate() {
         let ln = k + 1;
         let line = line.trim();
@@ -48,6 +52,7 @@ pub fn read(path: &Path) -> Result<TextPacking, DemError> {
                     return Err(err(ln, "box line needs six finite numbers x0 y0 z0 x1 y1 z1 with x1 > x0 etc.".into()));
                 }
                 out.bounds = Some(([v[0], v[1], v[2]], [v[3], v[4], v[5]]));
+                out.bounds_line = Some(ln);
             }
             continue;
         }
@@ -64,6 +69,7 @@ pub fn read(path: &Path) -> Result<TextPacking, DemError> {
         }
         out.pos.push(Vector3::new(v[0], v[1], v[2]));
         out.radius.push(v[3]);
+        out.line.push(ln);
     }
     if out.pos.is_empty() {
         return Err(err(0, "no grains in the file".into()));

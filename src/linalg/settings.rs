@@ -61,34 +61,81 @@ impl Default for SolverSettings {
     }
 }
 
-/// The Krylov method, a tagged table in the case file: `method = { type = "pcg" }`.
+/// The Krylov method, a tagged table in the case file: `method = { type = "pcg" }`. Read through
+/// [`MethodTable`], so that a key the chosen method does not have is refused (serde's internally
+/// tagged enums let extra keys beside a unit variant pass).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "type", deny_unknown_fields)]
+#[serde(try_from = "MethodTable", into = "MethodTable")]
 pub enum Method {
     /// Conjugate gradients (hypre ParCSR PCG), stopping on the 2-norm of the residual. Needs a
     /// symmetric positive definite matrix and a symmetric preconditioner (every relaxation offered
     /// here is symmetric).
-    #[serde(rename = "pcg")]
     Pcg,
     /// Restarted GMRES (hypre ParCSR GMRES), for non-symmetric systems.
-    #[serde(rename = "gmres")]
     Gmres {
         /// Krylov subspace size before a restart. Default 30 (hypre's default).
-        #[serde(default = "default_restart")]
         restart: u32,
     },
     /// Flexible GMRES (hypre ParCSR FlexGMRES): tolerates a preconditioner that changes between
     /// iterations.
-    #[serde(rename = "flexgmres")]
     FlexGmres {
         /// Krylov subspace size before a restart. Default 30.
-        #[serde(default = "default_restart")]
         restart: u32,
     },
     /// Sparse Cholesky factorisation (faer) of the whole matrix: one rank only, for small systems
     /// and as the reference of the iterative methods. The AMG settings are ignored.
+    Direct,
+}
+
+/// Names of [`Method`] in the case file.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+enum MethodType {
+    #[serde(rename = "pcg")]
+    Pcg,
+    #[serde(rename = "gmres")]
+    Gmres,
+    #[serde(rename = "flexgmres")]
+    FlexGmres,
     #[serde(rename = "direct")]
     Direct,
+}
+
+/// `method` as read: the type and every key of any type.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MethodTable {
+    #[serde(rename = "type")]
+    kind: MethodType,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    restart: Option<u32>,
+}
+
+impl TryFrom<MethodTable> for Method {
+    type Error = String;
+    fn try_from(t: MethodTable) -> Result<Self, String> {
+        let restart = t.restart.unwrap_or_else(default_restart);
+        match (t.kind, t.restart) {
+            (MethodType::Gmres, _) => Ok(Method::Gmres { restart }),
+            (MethodType::FlexGmres, _) => Ok(Method::FlexGmres { restart }),
+            (k, Some(_)) => Err(format!(
+                "unknown field `restart` for type = \"{}\", expected `type` (only gmres and flexgmres restart)",
+                if k == MethodType::Pcg { "pcg" } else { "direct" }
+            )),
+            (MethodType::Pcg, None) => Ok(Method::Pcg),
+            (MethodType::Direct, None) => Ok(Method::Direct),
+        }
+    }
+}
+
+impl From<Method> for MethodTable {
+    fn from(m: Method) -> Self {
+        match m {
+            Method::Pcg => MethodTable { kind: MethodType::Pcg, restart: None },
+            Method::Direct => MethodTable { kind: MethodType::Direct, restart: None },
+            Method::Gmres { restart } => MethodTable { kind: MethodType::Gmres, restart: Some(restart) },
+            Method::FlexGmres { restart } => MethodTable { kind: MethodType::FlexGmres, restart: Some(restart) },
+        }
+    }
 }
 
 fn default_restart() -> u32 {

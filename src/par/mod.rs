@@ -65,6 +65,14 @@ impl Comm {
         self.world.as_ref()
     }
 
+    /// Number of ranks on this rank's node (that share its memory). Collective.
+    pub fn ranks_on_node(&self) -> usize {
+        match self.multi() {
+            Some(w) => w.split_shared(self.rank() as i32).size() as usize,
+            None => 1,
+        }
+    }
+
     /// Element-wise sum over all ranks, in place.
     pub fn sum_in_place(&self, x: &mut [f64]) {
         self.reduce_in_place(x, SystemOperation::sum());

@@ -95,7 +95,7 @@ impl FlowStage {
             .map(|i| crate::pore::cells::GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] })
             .collect();
         let slabs = sim.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(sim.case.dem.slab_axis.index()));
-        let pores = PoreState::build(&owned, &sim.walls.position, &slabs, &ps, comm)?;
+        let pores = super::with_halo_hint(&ps, |ps| PoreState::build(&owned, &sim.walls.position, &slabs, ps, comm))?;
         io.file.write_pores(&pores.assembly, ps.write_mesh, comm)?;
         let net = FlowNetwork::new(&pores.assembly, comm);
         let model = match f.model {

@@ -12,6 +12,7 @@ mod flow;
 mod growth;
 mod measure;
 mod phase;
+pub mod preflight;
 mod stages;
 mod summary;
 mod timers;
@@ -56,6 +57,63 @@ pub enum SimError {
     NotRecorded { step: u64 },
     #[error("{0}")]
     Setup(String),
+    #[error(
+        "memory: the case needs about {needed_gb:.2} GB on the busiest rank ({grains} grains on {ranks} rank(s); \
+         estimate of sim::preflight), more than {limit} allows: {advice}"
+    )]
+    Memory { needed_gb: f64, ranks: usize, grains: usize, limit: String, advice: String },
+    #[error("{}", halo_message(.error, *.current, .needed))]
+    HaloTooThin { error: String, current: f64, needed: Option<f64> },
+    #[error(
+        "checkpoint {path} was written by another case (physics fingerprint {theirs:016x}, this case {ours:016x}): \
+         {differences}; restart only with the case file that wrote it (output, checkpoint, run.name, run.max_steps \
+         and run.end_time may change)"
+    )]
+    OtherCase { path: PathBuf, theirs: u64, ours: u64, differences: String },
+}
+
+fn halo_message(error: &str, current: f64, needed: &Option<f64>) -> String {
+    match needed {
+        Some(h) => format!("{error}: `pores.halo_diameters` = {current} is too thin; {h} works (found by trial builds)"),
+        None => format!(
+            "{error}: `pores.halo_diameters` = {current} is too thin, and no halo up to the slab width works \
+             (tried up to {:.1}): run on fewer ranks",
+            current * 1.5f64.powi(HALO_TRIALS)
+        ),
+    }
+}
+
+/// Wider halos tried to find the one to name when `pores.halo_diameters` is too thin.
+const HALO_TRIALS: i32 = 8;
+
+/// Builds with the case's triangulation halo; when it is too thin, tries wider ones (1.5 x each)
+/// to name the value that works in the error. The build is collective and its halo errors are
+/// reduced, so every rank takes the same branch.
+pub(crate) fn with_halo_hint<T>(
+    ps: &crate::case::PoresSection,
+    build: impl Fn(&crate::case::PoresSection) -> Result<T, crate::pore::PoreError>,
+) -> Result<T, SimError> {
+    use crate::pore::PoreError;
+    let thin = |e: &PoreError| matches!(e, PoreError::HaloTooThin { .. } | PoreError::UnitBeyondMargin { .. });
+    match build(ps) {
+        Ok(t) => Ok(t),
+        Err(e) if thin(&e) => {
+            let mut trial = ps.clone();
+            for _ in 0..HALO_TRIALS {
+                trial.halo_diameters *= 1.5;
+                match build(&trial) {
+                    Ok(_) => {
+                        let needed = (trial.halo_diameters * 100.0).ceil() / 100.0;
+                        return Err(SimError::HaloTooThin { error: e.to_string(), current: ps.halo_diameters, needed: Some(needed) });
+                    }
+                    Err(e2) if thin(&e2) => continue,
+                    Err(_) => break,
+                }
+            }
+            Err(SimError::HaloTooThin { error: e.to_string(), current: ps.halo_diameters, needed: None })
+        }
+        Err(e) => Err(e.into()),
+    }
 }
 
 /// Derived quantities of a case (what `swell-hpc info` prints).
@@ -177,7 +235,10 @@ pub struct Plan {
 
 impl Simulation {
     /// Builds the initial state of `case` (random placement or a packing file) on every rank.
+    /// The case is first checked from the physics ([`preflight::preflight`]: the packing file, the
+    /// time step, loads, memory).
     pub fn from_case(case: &Case, comm: &Comm) -> Result<Simulation, SimError> {
+        let pre = preflight::preflight(case, comm.size(), Some(comm.ranks_on_node()))?;
         let gs = &case.grains;
         let b = &case.box_;
         let (mut origin, mut size) = (b.origin, b.size);
@@ -188,7 +249,10 @@ impl Simulation {
                 g
             }
             InitialSpec::File { path } => {
-                let p = packing_txt::read(path)?;
+                let p = match pre.packing {
+                    Some(p) => p,
+                    None => packing_txt::read(path)?,
+                };
                 if let Some((lo, hi)) = p.bounds {
                     origin = lo;
                     size = std::array::from_fn(|a| hi[a] - lo[a]);
@@ -218,6 +282,10 @@ impl Simulation {
     pub fn from_checkpoint(case: &Case, path: &Path, comm: &Comm) -> Result<Simulation, SimError> {
         let r = checkpoint::read(path, comm)?;
         let m = &r.meta;
+        let (ours, physics) = case.physics_fingerprint();
+        if m.fingerprint != ours {
+            return Err(SimError::OtherCase { path: path.to_path_buf(), theirs: m.fingerprint, ours, differences: differences(&m.physics, &physics) });
+        }
         let mut walls = Walls::new(case.box_.walls.as_array(), case.box_.origin, case.box_.size, servo_settings(case));
         walls.position = crate::dem::WallPlanes(m.walls[0]);
         walls.velocity = m.walls[1];
@@ -282,6 +350,8 @@ impl Simulation {
             phase: self.phase.code(),
             friction: self.params.pair[0].friction,
             seed: self.case.run.seed,
+            fingerprint: self.case.physics_fingerprint().0,
+            physics: self.case.physics_fingerprint().1,
             series: file.series_rows(),
             snapshots: file.snapshots().len() as u64,
             flow_snapshots: file.flow_snapshots() as u64,
@@ -606,7 +676,7 @@ impl Simulation {
             .map(|i| crate::pore::cells::GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] })
             .collect();
         let slabs = self.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(self.case.dem.slab_axis.index()));
-        Ok(crate::pore::build(&owned, &self.walls.position, &slabs, ps, comm)?)
+        with_halo_hint(ps, |ps| crate::pore::build(&owned, &self.walls.position, &slabs, ps, comm))
     }
 
     /// Moves the protocol to its next phase (restoring the grains' friction after a compaction
@@ -652,6 +722,39 @@ pub struct Stages {
     progress: ProgressStage,
     checkpoint: CheckpointStage,
     protocol: ProtocolStage,
+}
+
+/// The keys whose values differ between two canonical JSON texts of
+/// [`Case::physics_fingerprint`], as `key = theirs there, ours here` (the first few).
+fn differences(theirs: &str, ours: &str) -> String {
+    fn flatten(prefix: &str, v: &serde_json::Value, out: &mut std::collections::BTreeMap<String, String>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    flatten(&if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") }, x, out);
+                }
+            }
+            x => {
+                out.insert(prefix.to_string(), x.to_string());
+            }
+        }
+    }
+    let parse = |t: &str| serde_json::from_str::<serde_json::Value>(t).unwrap_or(serde_json::Value::Null);
+    let (mut a, mut b) = (Default::default(), Default::default());
+    flatten("", &parse(theirs), &mut a);
+    flatten("", &parse(ours), &mut b);
+    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+    let none = "(absent)".to_string();
+    let diff: Vec<String> = keys
+        .into_iter()
+        .filter(|k| a.get(*k) != b.get(*k))
+        .map(|k| format!("`{k}` = {} in the checkpoint, {} here", a.get(k).unwrap_or(&none), b.get(k).unwrap_or(&none)))
+        .collect();
+    match diff.len() {
+        0 => "the physics keys differ".into(),
+        n if n > 6 => format!("{} and {} more", diff[..6].join("; "), n - 6),
+        _ => diff.join("; "),
+    }
 }
 
 /// Keeps this rank's contiguous block of a population that every rank built in full.

@@ -271,8 +271,11 @@ impl CheckpointStage {
         if due {
             self.last_wall = Instant::now();
             if let Some(dt) = self.sim_interval {
+                // The case refuses intervals shorter than the time step, so this adds dt once or
+                // twice; an interval below the round-off of `next_time` would never advance it.
                 while self.next_time <= time {
-                    self.next_time += dt;
+                    let next = self.next_time + dt;
+                    self.next_time = if next > self.next_time { next } else { f64::INFINITY };
                 }
             }
         }
