@@ -2,8 +2,9 @@
 //! run) with a message that names the key, or the packing file and its line, and says what works;
 //! nothing panics, hangs or continues silently.
 //!
-//! Expected: the ranges are those of `docs/case-reference.md`: the time step at most 0.5 of the
-//! Rayleigh critical step (the shipped dry packing diverges at 0.8 and 1.0), speeds, stresses and
+//! Expected: the ranges are those of `docs/case-reference.md`: the time step at most 0.4 of the
+//! Rayleigh critical step (the shipped dry packing no longer converges at 0.45 and diverges at
+//! 0.8 and 1.0), speeds, stresses and
 //! weights no larger than what presses a grain into a wall by 10 % of its radius, a free wall at
 //! least as heavy as one layer of the smallest grains, pressures within 1e8 Pa, checkpoint
 //! intervals no shorter than the time step, packing files with their box and every grain in it,
@@ -65,14 +66,14 @@ fn the_base_case_passes() {
 
 #[test]
 fn time_steps_above_the_measured_stable_bound_are_refused_with_the_value_that_works() {
-    for s in ["0.8", "1.0", "0.6"] {
-        refused(&with("dem", &format!("time_step_safety = {s}")), &["dem.time_step_safety", s, "a safety <= 0.5"]);
+    for s in ["0.8", "1.0", "0.45"] {
+        refused(&with("dem", &format!("time_step_safety = {s}")), &["dem.time_step_safety", s, "a safety <= 0.4"]);
     }
     // 11 x critical, as `info` shows it.
     let m = refused(&with("dem", "time_step = 4e-3"), &["dem.time_step", "4e-3", "a time step <= "]);
     assert!(m.contains("10.0") || m.contains("x the Rayleigh critical step"), "{m}");
     // Near the bound: accepted with a warning.
-    let (ok, msg) = check(&with("dem", "time_step_safety = 0.45"));
+    let (ok, msg) = check(&with("dem", "time_step_safety = 0.35"));
     assert!(ok && msg.contains("close to the measured limit"), "{msg}");
     // p-wave steps are 5.5 x shorter: safety 1 is 0.18 of the Rayleigh step.
     let (ok, msg) = check(&with("dem", "critical_step = \"p_wave\"\ntime_step_safety = 1.0"));
@@ -286,4 +287,23 @@ fn a_case_that_does_not_fit_in_memory_is_refused_before_it_starts() {
     let dem = big.replace("max_steps = 0", "max_steps = 10").replace("[pores]\n", "").replace("8.0", "20.0");
     let (ok, msg) = check(&dem);
     assert!(ok, "{msg}");
+}
+
+#[test]
+fn a_too_thin_triangulation_halo_names_the_value_that_works() {
+    // A loose random bed (solid fraction 0.25) on two ranks: its large cells reach beyond a halo of
+    // 4 diameters. The message once said only "raise pores.halo_diameters".
+    let dir = tempfile::tempdir().unwrap();
+    let l = (3000.0 * 5.0965e-11 / 0.25f64).cbrt();
+    let c = write(
+        dir.path(),
+        "halo.toml",
+        &format!("[run]\nname = \"h\"\nmax_steps = 0\n[grains]\ncount = 3000\n[box]\nsize = [{l}, {l}, {l}]\n[pores]\n[output]\nfinal_packing = false\n"),
+    );
+    let Some((ok, _, err)) = mpirun(2, &[c.to_str().unwrap(), "--out", dir.path().join("o").to_str().unwrap()]) else {
+        eprintln!("mpirun not found: skipped");
+        return;
+    };
+    assert!(!ok, "{err}");
+    assert!(err.contains("`pores.halo_diameters` = 4 is too thin") && err.contains("13.5 works"), "{err}");
 }

@@ -61,9 +61,9 @@ impl Default for SolverSettings {
     }
 }
 
-/// The Krylov method, a tagged table in the case file: `method = { type = "pcg" }`. Read through
-/// [`MethodTable`], so that a key the chosen method does not have is refused (serde's internally
-/// tagged enums let extra keys beside a unit variant pass).
+/// The Krylov method, a tagged table in the case file: `method = { type = "pcg" }`. Read through a
+/// flat table (`MethodTable`), so that a key the chosen method does not have is refused (serde's
+/// internally tagged enums let extra keys beside a unit variant pass).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "MethodTable", into = "MethodTable")]
 pub enum Method {

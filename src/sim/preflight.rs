@@ -32,28 +32,38 @@ use std::path::Path;
 
 /// Largest time step, as a fraction of the Rayleigh critical step of the smallest grain, that the
 /// case accepts. Measured on the shipped dry packing (`cases/dry-packing.toml`, 3000 SAP beads
-/// compacted to 10 Pa by servo walls) and on a stirred bed, see `docs/case-reference.md`.
-pub const MAX_RAYLEIGH_FRACTION: f64 = 0.5;
-/// Above this fraction of the Rayleigh step the case is accepted with a warning.
+/// compacted to 10 Pa by servo walls, three seeds): up to 0.4 it converges in 1000-1900 steps to
+/// the porosity of 0.2 (0.3779-0.3787); from 0.45 the compaction no longer converges (20 000 steps,
+/// the porosity drifting below 0.372) and from 0.8 the state turns non-finite. See
+/// `docs/case-reference.md`.
+pub const MAX_RAYLEIGH_FRACTION: f64 = 0.4;
+/// Above this fraction of the Rayleigh step the case is accepted with a warning: the measured
+/// limit is near, and a collision is resolved by fewer than about 10 steps.
 pub const WARN_RAYLEIGH_FRACTION: f64 = 0.3;
 /// Largest Hertz overlap, as a fraction of the radius, that a speed, stress or weight of the case
 /// may cause [-].
 pub const MAX_OVERLAP: f64 = 0.1;
 
+// Memory, measured as the peak resident set (`/usr/bin/time -f %M`) of rigid random scenes with
+// the pore assembly and the saturated solve, and of DEM runs (docs/case-reference.md, `[run]`):
+// 34 MB for 100 grains; 30 000 grains at porosity 0.75 (207 314 cells): 408 MB on one rank, 324 and
+// 182 MB on two (rank 0 and 1, halo 14 diameters, 71 % of the grains on each rank): 1.09 kB per
+// cell on the rank that triangulates it and 0.70 kB per cell of the whole packing on rank 0; the
+// DEM alone 0.4 kB per grain in a loose bed. The constants are these, rounded up.
+
 /// Pore cells per grain of the regular triangulation: 22 496 cells for the 3000 grains of the dry
-/// packing (7.5), 7.1 for loose random packings.
+/// packing (7.5), 6.9 for loose random packings.
 pub const CELLS_PER_GRAIN: f64 = 7.5;
-/// Resident memory of a rank before any grain: the binary, MPI, HDF5 and hypre \[bytes\] (measured).
-pub const BASE_BYTES: f64 = 60e6;
+/// Resident memory of a rank before any grain: the binary, MPI, HDF5 and hypre \[bytes\].
+pub const BASE_BYTES: f64 = 40e6;
 /// Peak bytes per grain a rank holds for the DEM (grains, ghosts, neighbour and contact lists,
-/// migration buffers; measured).
-pub const DEM_BYTES_PER_GRAIN: f64 = 1.5e3;
-/// Peak bytes per cell a rank holds for the triangulation and cell geometry of its slab and halo
-/// (measured).
-pub const LOCAL_BYTES_PER_CELL: f64 = 1.0e3;
+/// migration buffers): 0.4 kB measured in a loose bed, more contacts in a dense one.
+pub const DEM_BYTES_PER_GRAIN: f64 = 1.0e3;
+/// Peak bytes per cell a rank holds for the triangulation and cell geometry of its slab and halo.
+pub const LOCAL_BYTES_PER_CELL: f64 = 1.2e3;
 /// Peak bytes per cell of the whole packing that rank 0 holds for the merge into pore units and the
-/// network (every rank's cell records are gathered there; measured).
-pub const ROOT_BYTES_PER_CELL: f64 = 1.0e3;
+/// network (every rank's cell records are gathered there).
+pub const ROOT_BYTES_PER_CELL: f64 = 0.8e3;
 
 /// What the preflight found.
 #[derive(Debug, Clone)]
