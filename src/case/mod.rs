@@ -87,11 +87,11 @@ pub enum WallFlow {
     /// Impermeable to water and air (default).
     NoFlow,
     /// A water reservoir behind a water-wet membrane: the units touching the wall hold the
-    /// reservoir's water pressure and never let air through. Either a constant `pressure` [Pa] or a
-    /// `table` of (time [s], pressure [Pa]) rows, interpolated linearly and held constant beyond
+    /// reservoir's water pressure and never let air through. Either a constant `pressure` \[Pa\] or a
+    /// `table` of (time \[s\], pressure \[Pa\]) rows, interpolated linearly and held constant beyond
     /// its ends.
     Water { pressure: Option<f64>, table: Option<Vec<[f64; 2]>> },
-    /// An air reservoir at `pressure` [Pa] (default 0, the reference of every water pressure): air
+    /// An air reservoir at `pressure` \[Pa\] (default 0, the reference of every water pressure): air
     /// enters a unit touching the wall when the capillary pressure exceeds the unit's threshold
     /// pressure. No water flows through the wall.
     Air { pressure: f64 },
@@ -104,7 +104,7 @@ impl Default for WallFlow {
 }
 
 impl WallFlow {
-    /// Water pressure of a water reservoir at time `t` [Pa]; `None` for other walls.
+    /// Water pressure of a water reservoir at time `t` \[Pa\]; `None` for other walls.
     pub fn water_pressure(&self, t: f64) -> Option<f64> {
         match self {
             WallFlow::Water { pressure: Some(p), .. } => Some(*p),
@@ -113,7 +113,7 @@ impl WallFlow {
         }
     }
 
-    /// Air pressure of an air reservoir [Pa]; `None` for other walls.
+    /// Air pressure of an air reservoir \[Pa\]; `None` for other walls.
     pub fn air_pressure(&self) -> Option<f64> {
         match self {
             WallFlow::Air { pressure } => Some(*pressure),
@@ -209,7 +209,7 @@ pub enum PcSteps {
     /// `"events"`: the exact event-driven sequence, each invasion at the next lowest entry
     /// pressure the air can reach.
     Events(String),
-    /// A list of imposed capillary pressures [Pa], ascending; at each, every throat the air can
+    /// A list of imposed capillary pressures \[Pa\], ascending; at each, every throat the air can
     /// reach with a lower entry pressure is invaded.
     List(Vec<f64>),
 }
@@ -218,12 +218,12 @@ pub enum PcSteps {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct QuasiStaticSection {
-    /// The pc sequence: `"events"` (default) or a list of pressures [Pa].
+    /// The pc sequence: `"events"` (default) or a list of pressures \[Pa\].
     pub steps: PcSteps,
     /// A cluster of saturated units cut off from every water reservoir keeps its water (default
     /// true).
     pub trapping: bool,
-    /// Capillary pressure at which the drainage ends [Pa]; absent = after the last invasion the
+    /// Capillary pressure at which the drainage ends \[Pa\]; absent = after the last invasion the
     /// air can make (the residual state).
     pub pc_max: Option<f64>,
 }
@@ -255,11 +255,11 @@ pub struct DynamicSection {
     /// close it, whichever is smaller [-]. Default 1e-3. The water itself is conserved whatever the
     /// tolerance (flux form); the tolerance sets how far the fluxes may be from the curves.
     pub picard_tolerance: f64,
-    /// First time step [s]. Default 1e-6.
+    /// First time step \[s\]. Default 1e-6.
     pub initial_time_step: f64,
-    /// Largest time step [s]. Default 1e-2.
+    /// Largest time step \[s\]. Default 1e-2.
     pub max_time_step: f64,
-    /// Smallest time step [s]: a step that would have to be shorter stops the run with an error
+    /// Smallest time step \[s\]: a step that would have to be shorter stops the run with an error
     /// naming the unit. Default 1e-12.
     pub min_time_step: f64,
     /// Residual saturation floor s_min [-]: a unit that drains to it holds its remaining water
@@ -323,7 +323,7 @@ pub struct FlowSection {
     pub viscosity: f64,
     /// Per-wall conditions; walls not given are impermeable.
     pub walls: FlowWalls,
-    /// Initial capillary pressure of the units touching an air reservoir [Pa] (two-phase models;
+    /// Initial capillary pressure of the units touching an air reservoir \[Pa\] (two-phase models;
     /// the rest of the packing starts saturated at the water pressure p_air - initial_pc).
     /// Default 2500 Pa (the paper, Sect. 3.2).
     pub initial_pc: f64,

@@ -36,7 +36,7 @@ use crate::par::Comm;
 /// Film conductance [m^3/(Pa s)] between two unsaturated units (docs/method.md §9.4; the corner-flow
 /// conductance of the reference implementation): k = A_w r^2 / (mu L), with the meniscus radius
 /// r = 4 gamma / (pc_i + pc_j) at the mean capillary pressure, the wetting area A_w = A_f - pi r^2
-/// of the throat's fluid area A_f [m^2] (A_f itself when the air core would not fit), L [m] the
+/// of the throat's fluid area A_f [m^2] (A_f itself when the air core would not fit), L \[m\] the
 /// distance between the two units, mu [Pa s].
 pub fn film_conductance(fluid_area: f64, pc_i: f64, pc_j: f64, surface_tension: f64, length: f64, viscosity: f64) -> f64 {
     let pc = 0.5 * (pc_i + pc_j);
@@ -63,7 +63,7 @@ pub fn extended_saturation(law: &crate::pore::shape::PcS, pc: f64) -> f64 {
     }
 }
 
-/// ds/dp [1/Pa] of [`extended_saturation`] at capillary pressure pc [Pa].
+/// ds/dp [1/Pa] of [`extended_saturation`] at capillary pressure pc \[Pa\].
 pub fn extended_ds_dp(law: &crate::pore::shape::PcS, pc: f64) -> f64 {
     if pc >= law.pc(1.0) {
         law.ds_dp(law.saturation(pc))
@@ -75,7 +75,7 @@ pub fn extended_ds_dp(law: &crate::pore::shape::PcS, pc: f64) -> f64 {
 /// What one step reports.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepReport {
-    /// The step taken [s].
+    /// The step taken \[s\].
     pub dt: f64,
     /// Steps rejected before it and redone shorter.
     pub rejected: u32,
@@ -108,7 +108,7 @@ pub struct DynamicFlow {
     viscosity: f64,
     system: Option<PressureSystem>,
     solver: crate::linalg::SolverSettings,
-    /// Simulated time [s] and the next step [s].
+    /// Simulated time \[s\] and the next step \[s\].
     pub time: f64,
     pub dt: f64,
     /// Accepted steps, rejected attempts, and the events so far (over all ranks).
@@ -193,7 +193,7 @@ impl DynamicFlow {
         })
     }
 
-    /// Capillary pressure of local unit i from its state [Pa].
+    /// Capillary pressure of local unit i from its state \[Pa\].
     fn pc(&self, i: usize) -> f64 {
         self.tp.p_air - self.tp.state.pressure[i]
     }
@@ -262,7 +262,7 @@ impl DynamicFlow {
         (fixed.iter().map(|&x| x != 0.0).collect(), cl.floating_units)
     }
 
-    /// The pressure a fixed unit holds in the step ending at `t1` [Pa].
+    /// The pressure a fixed unit holds in the step ending at `t1` \[Pa\].
     fn fixed_pressure(&self, i: usize, t1: f64) -> f64 {
         match self.tp.role[i] {
             Role::Reservoir(w) => self.tp.walls[w].water_pressure(t1).expect("a water reservoir"),
@@ -305,7 +305,7 @@ impl DynamicFlow {
         }
     }
 
-    /// One attempt at a step of `dt` [s] (collective: every rank takes the same decision).
+    /// One attempt at a step of `dt` \[s\] (collective: every rank takes the same decision).
     ///
     /// The pressure equation is solved with the mass-conservative iteration of Celia et al. (1990):
     /// at iterate m the storage of an interface unit is linearised about its saturation s^m on its

@@ -30,7 +30,7 @@ use std::collections::BinaryHeap;
 /// A point of the pc-S curve.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct CurvePoint {
-    /// Capillary pressure [Pa].
+    /// Capillary pressure \[Pa\].
     pub pc: f64,
     /// Global saturation [-].
     pub saturation: f64,
@@ -43,13 +43,13 @@ pub struct CurvePoint {
 pub struct Drainage {
     /// The pc-S curve, by rising pc.
     pub curve: Vec<CurvePoint>,
-    /// Capillary pressure at which each unit (global id) was invaded [Pa] (+inf: never).
+    /// Capillary pressure at which each unit (global id) was invaded \[Pa\] (+inf: never).
     pub invaded_at: Vec<f64>,
     /// Units kept water-filled by trapping.
     pub trapped: Vec<bool>,
-    /// pc at which the drainage ended [Pa].
+    /// pc at which the drainage ended \[Pa\].
     pub pc_end: f64,
-    /// Capillary pressure at Sw = 0.5 [Pa] (NaN when the curve does not reach it).
+    /// Capillary pressure at Sw = 0.5 \[Pa\] (NaN when the curve does not reach it).
     pub pc_at_sw_half: f64,
     /// Saturation at the end [-].
     pub residual_saturation: f64,

@@ -2,7 +2,7 @@
 //! arrays, the role each wall gives a unit, the unit laws, the initial state, the water
 //! bookkeeping and the averaged figures of the time series.
 //!
-//! **State.** Per unit: water pressure p [Pa], saturation s [-], water volume W = s V [m^3] (the
+//! **State.** Per unit: water pressure p \[Pa\], saturation s [-], water volume W = s V [m^3] (the
 //! conserved quantity: the dynamic model updates it in flux form), and its phase: saturated, with an
 //! air-water interface, or drained (air-filled: at the residual floor, its remaining water immobile).
 //! The air is at the pressure of its reservoir everywhere (no air flow is solved for).
@@ -66,7 +66,7 @@ pub enum Role {
 /// Per-unit two-phase state over a rank's units (owned first, then halo), struct of arrays.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct UnitState {
-    /// Water pressure [Pa].
+    /// Water pressure \[Pa\].
     pub pressure: Vec<f64>,
     /// Saturation [-].
     pub saturation: Vec<f64>,
@@ -166,7 +166,7 @@ pub struct TwoPhase {
     pub role: Vec<Role>,
     /// Whether each local unit touches an air reservoir.
     pub air_wall: Vec<bool>,
-    /// Pressure of the air [Pa].
+    /// Pressure of the air \[Pa\].
     pub p_air: f64,
     /// Air-water surface tension [N/m].
     pub gamma: f64,
@@ -338,12 +338,12 @@ pub struct Figures {
     pub water_volume: f64,
     /// Global saturation Sw = sum W / sum V [-].
     pub saturation: f64,
-    /// Volume-averaged water pressure sum s V p / sum s V [Pa].
+    /// Volume-averaged water pressure sum s V p / sum s V \[Pa\].
     pub water_pressure_volume_avg: f64,
-    /// Interface-area-averaged water pressure [Pa] (NaN without interfaces).
+    /// Interface-area-averaged water pressure \[Pa\] (NaN without interfaces).
     pub water_pressure_interface_avg: f64,
     /// Capillary pressure p_air - the interface-averaged water pressure (the volume-averaged one
-    /// without interfaces) [Pa].
+    /// without interfaces) \[Pa\].
     pub capillary_pressure: f64,
     /// Air-water interfacial area [m^2].
     pub interfacial_area: f64,

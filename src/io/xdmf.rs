@@ -22,7 +22,7 @@ pub struct PoresInfo {
     pub cells: usize,
     /// Whether `/flow/pressure` exists.
     pub pressure: bool,
-    /// Flow snapshots: group under `/flow_snapshots`, time [s], field names.
+    /// Flow snapshots: group under `/flow_snapshots`, time \[s\], field names.
     pub flow_snapshots: Vec<(String, f64, Vec<String>)>,
 }
 

@@ -147,7 +147,7 @@ pub struct Progress {
     pub porosity: f64,
     pub unbalanced: f64,
     pub phase: Phase,
-    /// Global saturation and the last flow step [s], in a flow run.
+    /// Global saturation and the last flow step \[s\], in a flow run.
     pub flow: Option<(f64, f64)>,
     /// Wall-clock seconds since the run started.
     pub elapsed: f64,
