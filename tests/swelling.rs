@@ -39,9 +39,9 @@ fn a_single_wetted_grain_follows_the_analytic_growth() {
     std::fs::write(
         &case,
         format!(
-            "[run]\nname = \"one\"\nmax_steps = 20000\n[grains]\ncount = 1\ndiameter = {}\ndensity = 1000.0\nyoung_modulus = 10e3\n\
-             poisson_ratio = 0.3\nfriction_deg = 5.5\n[box.walls]\n{walls}[dem]\ntime_step = 1e-4\ngravity = [0.0, 0.0, 0.0]\n\
-             [protocol]\ninitial = {{ kind = \"file\", path = \"{}\" }}\n[output]\ntimeseries_every = 1000\nfinal_packing = false\n\
+            "[run]\nname = \"one\"\nmax_steps = 40000\n[grains]\ncount = 1\ndiameter = {}\ndensity = 1000.0\nyoung_modulus = 10e3\n\
+             poisson_ratio = 0.3\nfriction_deg = 5.5\n[box.walls]\n{walls}[dem]\ntime_step = 5e-5\ngravity = [0.0, 0.0, 0.0]\n\
+             [protocol]\ninitial = {{ kind = \"file\", path = \"{}\" }}\n[output]\ntimeseries_every = 2000\nfinal_packing = false\n\
              [swelling]\nk0 = {k0}\nmax_radius_ratio = {RATIO}\nwetting = \"submerged\"\n",
             2.0 * R0,
             pk.display()
@@ -53,7 +53,7 @@ fn a_single_wetted_grain_follows_the_analytic_growth() {
     assert!(ok, "{err}");
     let h5 = out.join("one.h5");
     let (t, ratio) = (series(&h5, "time"), series(&h5, "mean_radius_ratio"));
-    assert_eq!(t.len(), 21, "a row every 1000 steps and the start");
+    assert_eq!(t.len(), 21, "a row every 2000 steps and the start");
     let mut worst = 0.0f64;
     for (t, r) in t.iter().zip(&ratio) {
         worst = worst.max((r - analytic(k0, *t)).abs() / analytic(k0, *t));
