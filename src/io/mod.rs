@@ -34,13 +34,32 @@ pub enum OpenMode {
     ReadWrite,
 }
 
+/// Longest path \[bytes\] that [`open_hdf5`] hands to MPI-IO. Open MPI 4.1 (ompio) copies the path,
+/// with `.locktest.RANK` appended, into a 256-byte stack buffer without a bound when it opens a
+/// file (`mca_sharedfp_lockedfile_component_file_query`): a path of about 245 bytes or more aborts
+/// the process ("buffer overflow detected", signal 6), and from about 240 bytes another component
+/// fails the open with "MPI_ERR_OTHER: known error not in list" (both seen with `run.name` and
+/// with `--out`, found by `tests/fuzz_cases.rs`). 230 bytes leave room for rank numbers up to 99999.
+pub const MAX_MPIIO_PATH_BYTES: usize = 230;
+
 /// Opens an HDF5 file on every rank of `comm`: through the MPI-IO driver on an MPI communicator
-/// (collective), with the default driver on [`crate::par::Comm::local`].
+/// (collective), with the default driver on [`crate::par::Comm::local`]. A path longer than
+/// [`MAX_MPIIO_PATH_BYTES`] is refused on an MPI communicator (the same decision on every rank).
 pub fn open_hdf5(path: &Path, mode: OpenMode, comm: &crate::par::Comm) -> Result<hdf5::File, IoError> {
     use mpi::traits::AsRaw;
     let h = |e| IoError::Hdf5 { path: path.to_path_buf(), source: e };
     let mut b = hdf5::File::with_options();
     if let Some(world) = comm.raw() {
+        let n = path.as_os_str().len();
+        if n > MAX_MPIIO_PATH_BYTES {
+            return Err(IoError::file(
+                path,
+                format!(
+                    "the path is {n} bytes long; MPI-IO takes at most {MAX_MPIIO_PATH_BYTES} (Open MPI aborts on longer ones): \
+                     choose a shorter output folder (--out, output.dir) or run.name"
+                ),
+            ));
+        }
         let raw = world.as_raw();
         b.with_fapl(|p| p.mpio(raw, None));
     }
