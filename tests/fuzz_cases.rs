@@ -30,7 +30,8 @@
 //!
 //! **Known failures.** The findings of issue 11 that are being fixed elsewhere are listed in
 //! [`known`]: they are counted and reported but do not fail the test unless `SWELL_FUZZ_STRICT=1`.
-//! Every other failure fails it, with a shrunk reproducer. When a fix lands, run with
+//! Every other failure fails it, with a shrunk reproducer. `known_reproducers_fail_only_as_known`
+//! runs the issue's reproducers and says which are fixed. When a fix lands, run with
 //! `SWELL_FUZZ_STRICT=1` and remove its entry.
 //!
 //! **Knobs** (environment): `SWELL_FUZZ_CASES` (in-process case files, default 200),
@@ -1208,11 +1209,12 @@ fn known() -> Vec<Known> {
         Known {
             id: "placement-overflow",
             owner: "h1 (src/case: ranges of grains.diameter and box.size)",
-            what: "random placement with a tiny diameter or a huge box: `capacity overflow` panic (or a huge \
-                   allocation) in `dem/packing.rs`",
+            what: "random placement with a tiny diameter or a box many diameters wide: `capacity overflow` panic, or a \
+                   failed allocation of the (box / diameter)^3 cell grid (246 GB for a 1 m box of 460 um grains) that \
+                   aborts, in `dem/packing.rs`",
             applies: |f, c| {
                 matches!(f.kind, "panic" | "crash" | "memory" | "hang")
-                    && (f.detail.contains("packing.rs") || f.detail.contains("capacity overflow") || c.doc.is_some_and(placement_extreme))
+                    && (f.detail.contains("random_placement") || f.detail.contains("packing.rs") || f.detail.contains("capacity overflow") || c.doc.is_some_and(placement_extreme))
             },
         },
         Known {
@@ -1247,12 +1249,13 @@ fn known() -> Vec<Known> {
     ]
 }
 
-/// Random placement asked for a diameter or a box that its cell grid cannot hold.
+/// Random placement asked for a cell grid (one cell per diameter and axis) of more than 1e8
+/// cells: 2.4 GB of empty cell lists or more, or an overflow.
 fn placement_extreme(doc: &Value) -> bool {
     let random = get(doc, &["protocol".into(), "initial".into(), "kind".into()]).and_then(Value::as_str).is_none_or(|k| k == "random");
     let d = get_f64(doc, "grains.diameter").unwrap_or(460e-6);
-    let sizes: Vec<f64> = (0..3usize).map(|a| doc.get("box").and_then(|b| b.get("size")).and_then(|s| s.get(a)).and_then(num).unwrap_or(0.01)).collect();
-    random && sizes.iter().any(|s| s / d > 1e5)
+    let cells: f64 = (0..3usize).map(|a| doc.get("box").and_then(|b| b.get("size")).and_then(|s| s.get(a)).and_then(num).unwrap_or(0.01) / d).product();
+    random && !(cells < 1e8)
 }
 
 fn known_id(known: &[Known], f: &Failure, c: &Ctx) -> Option<usize> {
@@ -1279,8 +1282,8 @@ struct Report {
     name: &'static str,
     counts: BTreeMap<&'static str, usize>,
     classes: BTreeMap<(String, String), Class>,
-    /// Soft groups: (kind, group) -> (count, an example).
-    notes: BTreeMap<(String, String), (usize, String)>,
+    /// Soft groups: (kind, group) -> (count, an example, its input).
+    notes: BTreeMap<(String, String), (usize, String, String)>,
     started: Instant,
 }
 
@@ -1304,7 +1307,7 @@ impl Report {
     fn add(&mut self, f: &Failure, known: Option<usize>, ids: &[Known], example: impl FnOnce() -> Example) {
         if !f.hard {
             let group = f.key.clone();
-            let e = self.notes.entry((f.kind.to_string(), group)).or_insert((0, f.detail.clone()));
+            let e = self.notes.entry((f.kind.to_string(), group)).or_insert_with(|| (0, f.detail.clone(), example().input));
             e.0 += 1;
             return;
         }
@@ -1369,10 +1372,10 @@ impl Report {
             }
         }
         if !self.notes.is_empty() {
-            let _ = writeln!(s, "Reported only (not failures):\n\n| kind | group | count | example |\n| --- | --- | --- | --- |");
-            for ((kind, group), (n, ex)) in &self.notes {
-                let ex: String = ex.replace('\n', " ").replace('|', "\\|").chars().take(300).collect();
-                let _ = writeln!(s, "| {kind} | {} | {n} | {ex} |", group.replace('|', "\\|"));
+            let _ = writeln!(s, "Reported only (not failures):\n\n| kind | group | count | example | its input |\n| --- | --- | --- | --- | --- |");
+            let cell = |t: &str, n: usize| -> String { t.replace('\n', " ").replace('|', "\\|").chars().take(n).collect() };
+            for ((kind, group), (n, ex, input)) in &self.notes {
+                let _ = writeln!(s, "| {kind} | {} | {n} | {} | {} |", cell(group, 120), cell(ex, 300), cell(input, 400));
             }
         }
         s
@@ -1632,6 +1635,11 @@ struct RunOutcome {
     elapsed: f64,
 }
 
+/// The time a binary run may take before it counts as a hang \[s\].
+fn timeout_s() -> u64 {
+    knob("SWELL_FUZZ_TIMEOUT_S", 20)
+}
+
 /// Resident memory [kB] of a process, from /proc.
 fn rss_kb(pid: u32) -> u64 {
     std::fs::read_to_string(format!("/proc/{pid}/status"))
@@ -1644,7 +1652,7 @@ fn rss_kb(pid: u32) -> u64 {
 /// its resident memory exceeds 2 GB.
 fn run_binary(case: &Path, out: &Path) -> RunOutcome {
     use std::os::unix::process::{CommandExt, ExitStatusExt};
-    let timeout = Duration::from_secs(knob("SWELL_FUZZ_TIMEOUT_S", 20));
+    let timeout = Duration::from_secs(timeout_s());
     let limit_kb = 2 * 1024 * 1024;
     let err_path = out.with_extension("stderr");
     let err_file = std::fs::File::create(&err_path).unwrap();
@@ -1710,12 +1718,20 @@ fn nulls(v: &serde_json::Value, prefix: &str, out: &mut Vec<String>) {
 /// The properties of one binary run.
 fn check_run(o: &RunOutcome, pack: Option<&PackFacts>) -> Vec<Failure> {
     let mut f = Vec::new();
-    let err_tail = tail(&o.stderr, 6);
+    // The first line that says what went wrong (a panic, a failed allocation, a C library's
+    // abort), then the end of stderr.
+    let first = o
+        .stderr
+        .lines()
+        .find(|l| ["panicked", "memory allocation", "overflow", "error", "Signal:"].iter().any(|w| l.contains(w)))
+        .unwrap_or("");
+    let frames: Vec<&str> = o.stderr.lines().filter(|l| l.contains("swell_hpc::")).take(3).map(str::trim).collect();
+    let err_tail = format!("{first} [{}] ... {}", frames.join(" <- "), tail(&o.stderr, 2));
     if o.timed_out {
         f.push(hard(
             "hang",
             "",
-            format!("no end within {} s (killed, resident memory {} MB); stderr: {err_tail}", knob("SWELL_FUZZ_TIMEOUT_S", 20), o.peak_rss_mb),
+            format!("no end within {} s (killed, resident memory {} MB); stderr: {err_tail}", timeout_s(), o.peak_rss_mb),
         ));
         return f;
     }
@@ -2058,4 +2074,92 @@ fn fuzz_binary_runs() {
         let _ = std::fs::remove_file(&file);
     }
     rep.finish(&ids);
+}
+
+/// The reproducers of issue 11 and of this harness's own findings, through the same checks (in
+/// process, then a capped binary run when accepted). Each must pass (fixed) or fail only as the
+/// known finding it is listed under, so that the list of known findings stays true: when a fix
+/// lands, its reproducers pass here and its entry in [`known`] can go (`SWELL_FUZZ_STRICT=1` then
+/// shows what is left). The table printed says which are fixed.
+#[test]
+fn known_reproducers_fail_only_as_known() {
+    let fx = Fixture::new();
+    let ids = known();
+    let small = |grains: &str, rest: &str| {
+        format!("[run]\nname = \"t\"\nmax_steps = 20\n[grains]\ncount = 50\n{grains}[box]\nsize = [0.005, 0.005, 0.005]\n{rest}")
+    };
+    let lattice_file = |name: &str, edit: &dyn Fn(&mut Vec<String>)| -> PathBuf {
+        let mut lines = packing_lines(&lattice(27, 1));
+        edit(&mut lines);
+        let p = fx.dir.join(name);
+        std::fs::write(&p, lines.join("\n")).unwrap();
+        p
+    };
+    let on_packing = |p: &Path| SCENARIOS[1].1.replace("PACKING", &p.display().to_string());
+    // The lattice's box edge is 6.6e-4 m: a grain centred 1e-4 m beyond x_max.
+    let outside = lattice_file("outside.txt", &|l| l[5] = "0.00076 0.0003 0.0003 0.0001".into());
+    let no_box = lattice_file("no-box.txt", &|l| l.retain(|s| !s.starts_with("# box")));
+    let larger = lattice_file("larger.txt", &|l| l[5] = "0.0003 0.0003 0.0003 0.004".into());
+    let far_point = lattice_file("far-point.txt", &|l| l[5] = "0.0003 0.0003 -1e300 0.0001".into());
+    let cases: Vec<(&str, String, Option<&str>)> = vec![
+        ("grains.diameter = 1e-300", small("diameter = 1e-300\n", ""), Some("placement-overflow")),
+        ("box.size = [1e300, 0.01, 0.01]", small("", "").replace("[0.005, 0.005, 0.005]", "[1e300, 0.01, 0.01]"), Some("placement-overflow")),
+        ("box.size = [1, 1, 1] (a 246 GB cell grid)", small("", "").replace("[0.005, 0.005, 0.005]", "[1.0, 1.0, 1.0]"), Some("placement-overflow")),
+        ("checkpoint.sim_interval = 1e-20", small("", "[checkpoint]\nsim_interval = 1e-20\n"), Some("checkpoint-interval")),
+        ("dem.time_step = 4e-3 (10 x critical)", small("", "[dem]\ntime_step = 4e-3\n"), Some("time-step-range")),
+        ("initial = { kind = \"random\", bogus = 1 }", small("", "[protocol]\ninitial = { kind = \"random\", bogus = 1 }\n"), Some("tagged-table-extra-key")),
+        ("damping = { model = \"none\", fraction = 0.3 }", small("", "[dem]\ndamping = { model = \"none\", fraction = 0.3 }\n"), Some("tagged-table-extra-key")),
+        ("x_min = { mode = \"fixed\", stress = 10 }", small("", "[box.walls]\nx_min = { mode = \"fixed\", stress = 10.0 }\n"), Some("tagged-table-extra-key")),
+        (
+            "solver method = { type = \"pcg\", restart = 5 }",
+            on_packing(&fx.dir.join("base-packing.txt")) + "[flow]\nwalls.z_min = { kind = \"water\", pressure = 1.0 }\nwalls.z_max = { kind = \"water\", pressure = 0.0 }\nsolver = { method = { type = \"pcg\", restart = 5 } }\n",
+            Some("tagged-table-extra-key"),
+        ),
+        ("box.size with 4 elements", small("", "").replace("[0.005, 0.005, 0.005]", "[0.005, 0.005, 0.005, 0.005]"), Some("array-length")),
+        ("run.name = \"../../escape\"", small("", "").replace("\"t\"", "\"../../escape\""), Some("run-name")),
+        ("run.name = \"\"", small("", "").replace("\"t\"", "\"\""), Some("run-name")),
+        ("packing: a grain outside the box", on_packing(&outside), Some("packing-box")),
+        ("packing: no `# box` line", on_packing(&no_box), Some("packing-box")),
+        ("packing: a grain larger than the box", on_packing(&larger), Some("packing-box")),
+        ("run.name of 5000 characters (fixed: MPI-IO path limit)", small("", "").replace("\"t\"", &format!("\"{}\"", "x".repeat(5000))), None),
+        ("packing: a grain at z = -1e300 (fixed: triangulation range)", on_packing(&far_point), Some("packing-box")),
+    ];
+    let mut table = String::from("| reproducer | expected | result |\n| --- | --- | --- |\n");
+    let mut wrong = Vec::new();
+    for (k, (what, text, expected)) in cases.into_iter().enumerate() {
+        let c = check_case(&fx, &text, &[]);
+        let mut failures = c.failures.clone();
+        let doc = toml::from_str::<toml::Table>(&text).ok().map(Value::Table);
+        let mut facts = None;
+        if c.accepted {
+            let mut capped = doc.clone().unwrap();
+            cap_for_run(&mut capped);
+            let file = get(&capped, &["protocol".into(), "initial".into(), "path".into()]).and_then(Value::as_str).map(PathBuf::from);
+            facts = file.and_then(|f| packing_txt::read(&f).ok()).map(|p| pack_facts(&p));
+            let (f, _) = run_case_text(&fx, 1000 + k, &toml::to_string(capped.as_table().unwrap()).unwrap(), facts.as_ref());
+            failures.extend(f);
+        }
+        let ctx = Ctx { doc: doc.as_ref(), pack: facts.as_ref() };
+        let found: Vec<(&str, Option<&str>)> = failures.iter().filter(|f| f.hard).map(|f| (f.kind, known_id(&ids, f, &ctx).map(|i| ids[i].id))).collect();
+        let refusal = failures.iter().find(|f| f.kind == "run-error").map(|f| f.detail.chars().take(140).collect::<String>());
+        let result = if found.is_empty() {
+            match (&refusal, c.accepted) {
+                (_, false) => "refused by the case checks (fixed)".to_string(),
+                (Some(m), true) => format!("the run stops with `{}`", m.replace('|', "\\|")),
+                (None, true) => "runs cleanly (fixed)".to_string(),
+            }
+        } else {
+            found.iter().map(|(kind, id)| format!("{kind} ({})", id.unwrap_or("new"))).collect::<Vec<_>>().join(", ")
+        };
+        table += &format!("| {what} | {} | {result} |\n", expected.unwrap_or("passes"));
+        if found.iter().any(|(_, id)| *id != expected || id.is_none()) {
+            wrong.push(format!("{what}: expected {expected:?}, found {result}"));
+        }
+    }
+    println!("{table}");
+    if let Ok(dir) = std::env::var("SWELL_FUZZ_REPORT") {
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(PathBuf::from(dir).join("known-reproducers.md"), &table).unwrap();
+    }
+    assert!(wrong.is_empty(), "reproducers that fail in another way than the known one:\n{}\n{table}", wrong.join("\n"));
 }

@@ -69,9 +69,16 @@ pub enum FlowError {
     NoAirEntry { initial_pc: f64, lowest: f64 },
     #[error(
         "the flow step at t = {time:.6e} s would have to be shorter than {dt:.3e} s (flow.dynamic.min_time_step = \
-         {min:.3e} s) to keep pore unit {unit} within its bounds; raise the step floor or loosen the step control"
+         {min:.3e} s) {}; raise the step floor or loosen the step control",
+        step_blame(*.unit)
     )]
-    StepTooShort { dt: f64, min: f64, unit: u64, time: f64 },
+    StepTooShort {
+        dt: f64,
+        min: f64,
+        /// The unit whose bound forced the step down; `u64::MAX` when no single unit did.
+        unit: u64,
+        time: f64,
+    },
 }
 
 #[derive(Debug, Clone, Copy, serde::Serialize)]
@@ -97,8 +104,32 @@ pub fn kozeny_carman(d: f64, porosity: f64) -> f64 {
     d * d * porosity.powi(3) / (180.0 * (1.0 - porosity).powi(2))
 }
 
+/// What forced a flow step below its floor, for [`FlowError::StepTooShort`]: a unit's bounds, or
+/// (`u64::MAX`) the iteration itself.
+fn step_blame(unit: u64) -> String {
+    if unit == u64::MAX {
+        "for the Newton iteration and the linear solve to converge and every unit's saturation change to stay \
+         within flow.dynamic.max_saturation_change (no single pore unit bounds it)"
+            .to_string()
+    } else {
+        format!("to keep pore unit {unit} within its bounds")
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use super::FlowError;
+
+    /// Regression (found by `tests/fuzz_cases.rs`): a step that no single unit forced down named
+    /// "pore unit 18446744073709551615", the `u64::MAX` that stands for none.
+    #[test]
+    fn a_step_floor_without_a_unit_names_none() {
+        let e = FlowError::StepTooShort { dt: 6.25e-13, min: 1e-12, unit: u64::MAX, time: 1e-6 }.to_string();
+        assert!(!e.contains(&u64::MAX.to_string()) && e.contains("no single pore unit"), "{e}");
+        let e = FlowError::StepTooShort { dt: 6.25e-13, min: 1e-12, unit: 7, time: 1e-6 }.to_string();
+        assert!(e.contains("pore unit 7 within its bounds"), "{e}");
+    }
+
     #[test]
     fn kozeny_carman_hand_value() {
         // d = 460 um, n = 0.38: 2.116e-7 * 0.054872 / (180 * 0.3844) = 1.678e-10 m^2 (docs/paper-consistency.md).

@@ -14,6 +14,16 @@ pub const INF: u32 = u32::MAX;
 /// No cell (a hidden or not yet inserted vertex) / no vertex.
 pub const NONE: u32 = u32::MAX - 1;
 
+/// Largest |coordinate| \[m\] of a point. The exact predicates (Geogram PSM, expansion arithmetic)
+/// multiply up to three coordinate differences and one difference of lifted coordinates
+/// h = |x|^2 - w, of order |x|^5: beyond about 1e61 the products overflow and the signs are wrong
+/// without a word, and beyond 1.3e154 h itself is infinite and `side4h_3d_exact_SOS` fails its
+/// `Delta4_sign != ZERO` assertion, which aborts the process (found by `tests/fuzz_cases.rs`: a
+/// packing with a grain at z = -1e200 or -1e300). 1e50 keeps every product below 1e252.
+pub const MAX_COORDINATE: f64 = 1e50;
+/// Largest |weight| \[m^2\] of a point (R^2 of a sphere), for the same reason.
+pub const MAX_WEIGHT: f64 = 1e100;
+
 static INIT: Once = Once::new();
 
 fn init_predicates() {
@@ -28,6 +38,25 @@ pub enum TriError {
     Length { points: usize, weights: usize },
     #[error("point {index} is not finite")]
     NonFinite { index: usize },
+    #[error(
+        "point {index} is out of the range of the exact predicates: |coordinate| = {coordinate:e} m (at most \
+         {MAX_COORDINATE:e}), weight = {weight:e} m^2 (at most {MAX_WEIGHT:e})"
+    )]
+    OutOfRange { index: usize, coordinate: f64, weight: f64 },
+}
+
+/// The first point that is not finite or out of the predicates' range.
+fn check_points(points: &[[f64; 3]], weights: &[f64]) -> Result<(), TriError> {
+    for (index, (p, &w)) in points.iter().zip(weights).enumerate() {
+        if !(p.iter().all(|x| x.is_finite()) && w.is_finite()) {
+            return Err(TriError::NonFinite { index });
+        }
+        let coordinate = p.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if coordinate > MAX_COORDINATE || w.abs() > MAX_WEIGHT {
+            return Err(TriError::OutOfRange { index, coordinate, weight: w });
+        }
+    }
+    Ok(())
 }
 
 /// What [`Triangulation::check_invariants`] counted; all error counts are zero for a valid
@@ -102,9 +131,7 @@ impl Triangulation {
         if weights.len() != n {
             return Err(TriError::Length { points: n, weights: weights.len() });
         }
-        if let Some(i) = points.iter().zip(weights).position(|(p, w)| !(p.iter().all(|x| x.is_finite()) && w.is_finite())) {
-            return Err(TriError::NonFinite { index: i });
-        }
+        check_points(points, weights)?;
         let h = points.iter().zip(weights).map(|(p, w)| p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - w).collect();
         let cap = 7 * n + 16;
         let mut t = Self {
@@ -556,10 +583,8 @@ impl Triangulation {
         if points.len() != self.pts.len() || weights.len() != self.pts.len() {
             return Err(TriError::Length { points: points.len(), weights: weights.len() });
         }
+        check_points(points, weights)?;
         for (i, (p, w)) in points.iter().zip(weights).enumerate() {
-            if !(p.iter().all(|x| x.is_finite()) && w.is_finite()) {
-                return Err(TriError::NonFinite { index: i });
-            }
             self.pts[i] = *p;
             self.h[i] = p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - w;
         }
@@ -682,6 +707,28 @@ mod tests {
         assert_eq!(gp::orient_3dlifted_SOS(&a, &b, &c, &d, &outside, 0.0, 1.0, 1.0, 1.0, lift(&outside)), -1);
         // The lifted test is normalised by the simplex orientation: +1 = in conflict, either way round.
         assert_eq!(gp::orient_3dlifted_SOS(&b, &a, &c, &d, &inside, 1.0, 0.0, 1.0, 1.0, lift(&inside)), 1);
+    }
+
+    /// Regression (found by `tests/fuzz_cases.rs`): a point at z = -1e300 made its lifted
+    /// coordinate infinite and the exact predicates abort the whole process; points whose products
+    /// overflow (1e60) gave no error at all. Both are now an error naming the point, in `build`
+    /// and in `update_points`; a packing 1e6 m from the origin still builds.
+    #[test]
+    fn huge_coordinates_are_an_error_not_an_abort() {
+        let mut pts = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.3, 0.3, 0.3]];
+        let w = [0.0; 5];
+        let mut t = Triangulation::build(&pts, &w, 1).unwrap();
+        for far in [-1e300, -1e200, 1e60, 1.01 * MAX_COORDINATE] {
+            pts[4] = [0.3, 0.3, far];
+            let e = Triangulation::build(&pts, &w, 1).unwrap_err();
+            assert!(matches!(e, TriError::OutOfRange { index: 4, .. }), "{far:e}: {e}");
+            assert!(matches!(t.update_points(&pts, &w), Err(TriError::OutOfRange { index: 4, .. })), "{far:e}");
+        }
+        let heavy = [0.0, 0.0, 0.0, 0.0, 2.0 * MAX_WEIGHT];
+        pts[4] = [0.3, 0.3, 0.3];
+        assert!(matches!(Triangulation::build(&pts, &heavy, 1), Err(TriError::OutOfRange { index: 4, .. })));
+        let far: Vec<[f64; 3]> = pts.iter().map(|p| p.map(|x| x + 1e6)).collect();
+        assert!(Triangulation::build(&far, &w, 1).unwrap().check_invariants().ok());
     }
 
     #[test]
