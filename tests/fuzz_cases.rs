@@ -29,7 +29,8 @@
 //! outside or larger than its box, or without a box line.
 //!
 //! **Known failures.** The findings of issue 11 that are being fixed elsewhere are listed in
-//! [`known`]: they are counted and reported but do not fail the test unless `SWELL_FUZZ_STRICT=1`.
+//! [`known`]: they are counted and reported; since the case checks of issue 11 landed they all
+//! pass, and they fail the test again unless `SWELL_FUZZ_STRICT=0`.
 //! Every other failure fails it, with a shrunk reproducer. `known_reproducers_fail_only_as_known`
 //! runs the issue's reproducers and says which are fixed. When a fix lands, run with
 //! `SWELL_FUZZ_STRICT=1` and remove its entry.
@@ -69,8 +70,10 @@ fn knob(name: &str, default: u64) -> u64 {
     std::env::var(name).ok().and_then(|v| v.trim().parse().ok()).unwrap_or(default)
 }
 
+/// Known findings fail the test too, unless `SWELL_FUZZ_STRICT=0` (every finding of [`known`] is
+/// fixed since the case checks of issue 11 landed; the list stays for findings in progress).
 fn strict() -> bool {
-    std::env::var("SWELL_FUZZ_STRICT").is_ok_and(|v| v.trim() == "1")
+    std::env::var("SWELL_FUZZ_STRICT").map_or(true, |v| v.trim() != "0")
 }
 
 /// A seeded runner: the same `SWELL_FUZZ_SEED` gives the same inputs. `stream` separates the

@@ -74,7 +74,7 @@ impl Default for SwellingSection {
 }
 
 impl SwellingSection {
-    /// The growth law of the case, with the dry radius `r_dry` [m].
+    /// The growth law of the case, with the dry radius `r_dry` \[m\].
     pub fn law(&self, r_dry: f64) -> crate::swell::FirstOrder {
         crate::swell::FirstOrder { k0: self.k0, r_max: self.max_radius_ratio * r_dry }
     }

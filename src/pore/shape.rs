@@ -232,7 +232,7 @@ impl PcS {
 }
 
 /// Air-water interfacial area [m^2] in a pore unit of void volume V [m^3], shape `sh`, body radius
-/// r_b [m], at saturation s [-] and capillary pressure pc [Pa], with surface tension gamma [N/m]
+/// r_b \[m\], at saturation s [-] and capillary pressure pc \[Pa\], with surface tension gamma [N/m]
 /// and residual floor s_min (docs/method.md §11.1, after the reference implementation of
 /// Sweijen et al. 2018):
 /// - s_thr <= s < 1 (an air bubble in the body): 4 pi (chi (V (1 - s))^(1/3))^2, the sphere of the

@@ -25,14 +25,14 @@ const DRY_RADIUS_TOLERANCE: f64 = 1e-9;
 
 pub struct GrowthStage {
     law: FirstOrder,
-    /// Dry radius R0 [m].
+    /// Dry radius R0 \[m\].
     r_dry: f64,
     /// Grain density [kg/m^3], kept as the grains swell.
     density: f64,
     wetting: Wetting,
     /// Water taken in by this rank's grains since the run (or restart) started [m^3].
     absorbed: ExactSum,
-    /// Bed height at the start of the run [m].
+    /// Bed height at the start of the run \[m\].
     pub bed_height_initial: f64,
 }
 
@@ -135,7 +135,7 @@ impl GrowthStage {
     }
 }
 
-/// Height of the bed [m]: from the bottom wall (or the lowest grain, without one) to the top of the
+/// Height of the bed \[m\]: from the bottom wall (or the lowest grain, without one) to the top of the
 /// highest grain (collective).
 pub fn bed_height(sim: &Simulation, comm: &Comm) -> f64 {
     let g = &sim.grains;

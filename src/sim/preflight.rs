@@ -37,6 +37,10 @@ use std::path::Path;
 /// the porosity drifting below 0.372) and from 0.8 the state turns non-finite. See
 /// `docs/case-reference.md`.
 pub const MAX_RAYLEIGH_FRACTION: f64 = 0.4;
+/// Smallest time step, as a fraction of the Rayleigh critical step, that the case accepts: below
+/// it a contact takes more than about a million steps, and a subnormal `time_step_safety` would
+/// give a step of 0.
+pub const MIN_RAYLEIGH_FRACTION: f64 = 1e-5;
 /// Above this fraction of the Rayleigh step the case is accepted with a warning: the measured
 /// limit is near, and a collision is resolved by fewer than about 10 steps.
 pub const WARN_RAYLEIGH_FRACTION: f64 = 0.3;
@@ -284,6 +288,18 @@ fn check_time_step(case: &Case, critical_dt: f64, rayleigh_dt: f64, dt: f64, war
                 case.dem.time_step_safety,
                 format!("{why}: with dem.critical_step = {:?}, a safety <= {:.4} works", case.dem.critical_step, dt_max / critical_dt),
             ),
+        });
+    }
+    // Too short: no motion resolved in a sane number of steps (and 0 from a subnormal safety).
+    let dt_min = MIN_RAYLEIGH_FRACTION * rayleigh_dt;
+    if !(ratio >= MIN_RAYLEIGH_FRACTION) {
+        let why = format!(
+            "the time step {dt:e} s is {ratio:.3e} x the Rayleigh critical step {rayleigh_dt:e} s: below {MIN_RAYLEIGH_FRACTION} x \
+             a contact takes more than a million steps"
+        );
+        return Err(match case.dem.time_step {
+            Some(t) => bad("dem.time_step", t, format!("{why}: a time step >= {dt_min:e} s works")),
+            None => bad("dem.time_step_safety", case.dem.time_step_safety, format!("{why}: a safety >= {:.3e} works", dt_min / critical_dt)),
         });
     }
     if ratio > WARN_RAYLEIGH_FRACTION {

@@ -18,10 +18,10 @@ use crate::par::ExactSum;
 
 /// A growth law: the new radius of a grain after a step.
 pub trait GrowthLaw {
-    /// Radius [m] after `dt` [s] from radius `r` [m] at wetted fraction `f_w` [-] (constant over
+    /// Radius \[m\] after `dt` \[s\] from radius `r` \[m\] at wetted fraction `f_w` [-] (constant over
     /// the step).
     fn grow(&self, r: f64, f_w: f64, dt: f64) -> f64;
-    /// Growth rate dR/dt [m/s] at radius `r` [m] and wetted fraction `f_w` [-].
+    /// Growth rate dR/dt [m/s] at radius `r` \[m\] and wetted fraction `f_w` [-].
     fn rate(&self, r: f64, f_w: f64) -> f64;
 }
 
@@ -30,7 +30,7 @@ pub trait GrowthLaw {
 pub struct FirstOrder {
     /// Rate constant k0 [1/s].
     pub k0: f64,
-    /// Largest radius R_max [m].
+    /// Largest radius R_max \[m\].
     pub r_max: f64,
 }
 
