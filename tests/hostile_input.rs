@@ -79,7 +79,8 @@ fn time_steps_above_the_measured_stable_bound_are_refused_with_the_value_that_wo
     let (ok, msg) = check(&with("dem", "critical_step = \"p_wave\"\ntime_step_safety = 1.0"));
     assert!(ok, "{msg}");
     // Found by the fuzz harness: a subnormal safety gave a time step of 0 s and was accepted.
-    refused(&with("dem", "time_step_safety = 5e-324"), &["dem.time_step_safety", "a safety >= "]);
+    refused(&with("dem", "time_step_safety = 5e-324"), &["dem.time_step_safety", "[1e-5, 1]"]);
+    refused(&with("dem", "critical_step = \"p_wave\"\ntime_step_safety = 2e-5"), &["dem.time_step_safety", "a safety >= "]);
     refused(&with("dem", "time_step = 1e-300"), &["dem.time_step", "a time step >= "]);
 }
 

@@ -205,7 +205,7 @@ impl Case {
         }
 
         let d = &self.dem;
-        within("dem.time_step_safety", d.time_step_safety, d.time_step_safety > 0.0 && d.time_step_safety <= 1.0, "must be in (0, 1]")?;
+        within("dem.time_step_safety", d.time_step_safety, d.time_step_safety >= 1e-5 && d.time_step_safety <= 1.0, "must be in [1e-5, 1] (and the step at most 0.4 of the Rayleigh critical step, checked with the packing)")?;
         if let Some(dt) = d.time_step {
             positive("dem.time_step", dt)?;
         }
