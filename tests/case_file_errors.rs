@@ -72,7 +72,7 @@ fn each_bad_value_is_refused_with_key_value_and_range() {
         ("[grains]\ncount = 50\nyoung_modulus = nan\n", &["grains.young_modulus", "NaN"]),
         ("[grains]\ncount = 50\ndensity = inf\n", &["grains.density", "inf"]),
         ("[grains]\ncount = 5000000\n", &["grains.count", "5000000", "too many grains"]),
-        ("[grains]\ncount = 50\n[dem]\ntime_step_safety = 1.5\n", &["dem.time_step_safety", "1.5", "(0, 1]"]),
+        ("[grains]\ncount = 50\n[dem]\ntime_step_safety = 1.5\n", &["dem.time_step_safety", "1.5", "[1e-5, 1]"]),
         ("[grains]\ncount = 50\n[dem]\ndamping = { model = \"viscous\", restitution = 1.2 }\n", &["dem.damping.restitution", "1.2"]),
         ("[grains]\ncount = 50\n[dem]\ndamping = { model = \"sticky\" }\n", &["unknown variant", "sticky"]),
         ("[grains]\ncount = 50\n[box.walls]\nz_max = { mode = \"servo\", stress = -10.0 }\n", &["box.walls.z_max.stress", "-10"]),
