@@ -75,6 +75,12 @@ fn void_volumes_sum_to_box_minus_union_of_spheres() {
     assert!((st.void_volume / expect - 1.0).abs() < 1e-10, "void {} vs {}", st.void_volume, expect);
     // Volume partition: the units hold all of the void.
     assert!((st.network_void_volume / st.void_volume - 1.0).abs() < 1e-12);
+    // The assembly's own cross-checks (docs/method.md §6.9), which stop a run beyond 1e-9, sit at
+    // round-off, and its solid from the grains is the test's union.
+    let c = &a.checks;
+    println!("cross-checks: largest difference {:.1e} of the box; solid {:.9e} vs the test's union {:.9e}", c.max_difference(), c.solid_volume, p.union_in_box);
+    assert!(c.max_difference() < 1e-14, "{c:?}");
+    assert!((c.solid_volume / p.union_in_box - 1.0).abs() < 1e-12);
     let unit_sum: f64 = a.units.iter().map(|u| u.volume).sum();
     assert!((unit_sum / st.void_volume - 1.0).abs() < 1e-12);
     // Every unit has at least 4 throats by definition and at most the cap in cells (+ one round).

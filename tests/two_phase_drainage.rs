@@ -68,10 +68,13 @@ fn dynamic_drainage_agrees_on_one_and_two_ranks_and_restarts_exactly() {
     run(&c, &o1);
     let s1 = summary(&o1);
     println!(
-        "1 rank: {} flow steps, Sw {}, {} invasions, water balance {}",
-        s1["flow_steps"], s1["final_saturation"], s1["invasions"], s1["water_balance_error"]
+        "1 rank: {} flow steps, Sw {}, {} invasions, water balance {}, water in the cells against the units {}, cross-checks {}",
+        s1["flow_steps"], s1["final_saturation"], s1["invasions"], s1["water_balance_error"], s1["water_in_cells_max_difference"], s1["cross_check_max_difference"]
     );
     assert!(s1["water_balance_error"].as_f64().unwrap() < 1e-10);
+    // The run stops beyond 1e-9 (docs/method.md §9.7, §6.9); the figures sit at round-off.
+    assert!(s1["water_in_cells_max_difference"].as_f64().unwrap() < 1e-12);
+    assert!(s1["cross_check_max_difference"].as_f64().unwrap() < 1e-13);
     let (smin, smax) = (s1["min_saturation"].as_f64().unwrap(), s1["max_saturation"].as_f64().unwrap());
     assert!(smin >= 0.0 && smax <= 1.0, "saturations in [0, 1]: {smin} {smax}");
     assert!(s1["invasions"].as_u64().unwrap() > 10, "the air must advance");
@@ -92,6 +95,7 @@ fn dynamic_drainage_agrees_on_one_and_two_ranks_and_restarts_exactly() {
     println!("1 vs 2 ranks: {} rows, largest relative time difference {dt:.1e}, largest Sw difference {dw:.1e}", t1.len());
     assert!(dw < 1e-8 && dt < 1e-6, "Sw(t) differs by {dw:e} (times by {dt:e})");
     assert!(s2["water_balance_error"].as_f64().unwrap() < 1e-10);
+    assert!(s2["water_in_cells_max_difference"].as_f64().unwrap() < 1e-12);
 
     // Restart: a run stopped by its step cap at 200 steps with a checkpoint there, continued to
     // 400, gives the straight run's series bit for bit.
@@ -109,6 +113,7 @@ fn dynamic_drainage_agrees_on_one_and_two_ranks_and_restarts_exactly() {
     assert_eq!(t3.len(), t1.len(), "the restarted file holds every row once");
     assert!(t3.iter().zip(&t1).all(|(a, b)| a.to_bits() == b.to_bits()) && w3.iter().zip(&w1).all(|(a, b)| a.to_bits() == b.to_bits()), "restart = straight run");
     assert_eq!(summary(&o3)["water_balance_error"], s1["water_balance_error"]);
+    assert_eq!(summary(&o3)["water_in_cells_max_difference"], s1["water_in_cells_max_difference"]);
 }
 
 #[test]
@@ -119,7 +124,14 @@ fn slow_dynamic_drainage_follows_the_quasi_static_curve() {
     run(&qs, &oq);
     let (pcq, swq) = (curve(&oq.join("qs.h5"), "pc"), curve(&oq.join("qs.h5"), "saturation"));
     let sq = summary(&oq);
-    println!("quasi-static: {} points, pc(Sw = 0.5) = {:.1} Pa, residual {:.3}", pcq.len(), sq["pc_at_sw_half_pa"], sq["residual_saturation"]);
+    println!(
+        "quasi-static: {} points, pc(Sw = 0.5) = {:.1} Pa, residual {:.3}, water in the cells against the units {}",
+        pcq.len(),
+        sq["pc_at_sw_half_pa"],
+        sq["residual_saturation"],
+        sq["water_in_cells_max_difference"]
+    );
+    assert!(sq["water_in_cells_max_difference"].as_f64().unwrap() < 1e-12);
     // The bottom suction rises from 1250 Pa (just above the lowest entry at the top) to 4000 Pa
     // over 10 s, run for 6 s (to 2900 Pa): much slower than the drainage of a unit (milliseconds),
     // so the state stays near equilibrium.
@@ -219,9 +231,10 @@ fn a_suction_of_a_megapascal_drains_to_the_floor_without_leaving_the_bounds() {
     run(&c, &o);
     let s = summary(&o);
     println!(
-        "1 MPa suction: {} steps, Sw {}, {} drained to the floor, s in [{}, {}], balance {}, end {}",
-        s["flow_steps"], s["final_saturation"], s["drained_to_floor"], s["min_saturation"], s["max_saturation"], s["water_balance_error"], s["end"]
+        "1 MPa suction: {} steps, Sw {}, {} drained to the floor, s in [{}, {}], balance {}, water in the cells {}, end {}",
+        s["flow_steps"], s["final_saturation"], s["drained_to_floor"], s["min_saturation"], s["max_saturation"], s["water_balance_error"], s["water_in_cells_max_difference"], s["end"]
     );
+    assert!(s["water_in_cells_max_difference"].as_f64().unwrap() < 1e-12);
     assert!(s["water_balance_error"].as_f64().unwrap() < 1e-10);
     assert!(s["min_saturation"].as_f64().unwrap() >= 0.0 && s["max_saturation"].as_f64().unwrap() <= 1.0);
     assert!(s["final_saturation"].as_f64().unwrap().is_finite());

@@ -848,6 +848,12 @@ impl DynamicFlow {
         let w = self.tp.water_in_pores(comm);
         self.book.check(w, comm)
     }
+
+    /// [`Self::check_balance`], an error beyond [`super::WATER_TOLERANCE`] (collective).
+    pub fn verify_balance(&mut self, comm: &Comm) -> Result<f64, FlowError> {
+        let w = self.tp.water_in_pores(comm);
+        self.book.verify(w, comm)
+    }
 }
 
 /// The stored pattern of the pressure matrix: which couplings it holds and where their values sit.

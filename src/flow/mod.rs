@@ -44,7 +44,7 @@ pub use network::FlowNetwork;
 pub use saturated::{solve_saturated, SaturatedFlow, SaturatedSolver};
 pub use system::{PressureSystem, SystemReport};
 pub use dynamic::{DynamicFlow, Sources};
-pub use two_phase::{Figures, Role, TwoPhase, UnitPhase, UnitState, WaterBook};
+pub use two_phase::{water_in_cells, Figures, Role, TwoPhase, UnitPhase, UnitState, WaterBook, WATER_TOLERANCE};
 
 #[derive(Debug, Error)]
 pub enum FlowError {
@@ -79,6 +79,14 @@ pub enum FlowError {
         unit: u64,
         time: f64,
     },
+    #[error("the water balance is off by {error:.3e} of the initial water (allowed {tolerance:.0e}, docs/method.md §9.7): {terms}")]
+    WaterBalance { error: f64, tolerance: f64, terms: String },
+    #[error(
+        "the water in the cells (void volume times their unit's saturation), {in_cells:.12e} m^3, differs from the water \
+         in the units, {in_units:.12e} m^3, by {rel:.3e} of the void volume {void:.6e} m^3 (allowed {tolerance:.0e}, \
+         docs/method.md §9.7)"
+    )]
+    WaterInCells { in_cells: f64, in_units: f64, void: f64, rel: f64, tolerance: f64 },
 }
 
 #[derive(Debug, Clone, Copy, serde::Serialize)]

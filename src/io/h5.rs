@@ -230,7 +230,10 @@ impl RunFile {
         let own = &a.units[..a.owned_units];
         let urows = a.owned_unit_rows();
         let unit = |name: &str, k: usize, vals: Vec<f64>| write_rows(&grp, name, nu, k, &vals, urows.clone(), &h);
-        unit("unit_position", 3, own.iter().flat_map(|u| u.position).collect())?;
+        // Positions in user coordinates: the assembly's are relative to its frame (docs/method.md §3.7).
+        let frame = crate::pore::Frame { origin: a.origin };
+        let user = |x: &[f64; 3]| frame.to_user(x);
+        unit("unit_position", 3, own.iter().flat_map(|u| user(&u.position)).collect())?;
         unit("unit_volume", 1, own.iter().map(|u| u.volume).collect())?;
         unit("unit_cells", 1, own.iter().map(|u| u.cells as f64).collect())?;
         unit("unit_n", 1, own.iter().map(|u| u.n as f64).collect())?;
@@ -252,7 +255,7 @@ impl RunFile {
         if mesh {
             let (c0, oc) = (a.first_cell as usize, a.owned_cells.len());
             let crows = c0..c0 + oc;
-            let vertices: Vec<f64> = a.owned_cell_vertices.iter().flatten().copied().collect();
+            let vertices: Vec<f64> = a.owned_cell_vertices.iter().flat_map(user).collect();
             write_rows(&grp, "cell_vertices", 4 * nc, 3, &vertices, 4 * c0..4 * (c0 + oc), &h)?;
             let conn: Vec<u64> = (4 * c0 as u64..4 * (c0 + oc) as u64).collect();
             write_rows(&grp, "cell_connectivity", nc, 4, &conn, crows.clone(), &h)?;

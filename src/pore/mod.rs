@@ -29,10 +29,19 @@
 //! from their owners. The merge itself runs on rank 0 (about 0.27 kB per cell; distributing it is
 //! future work, see `docs/architecture.md`).
 //!
+//! **Frame and cross-checks.** Everything above runs in the box's [`Frame`] (coordinates relative
+//! to the box, exact to subtract; docs/method.md §3.7), so the result does not depend on where the
+//! packing sits; [`Assembly::origin`] turns positions back into user coordinates. Every build and
+//! geometry update compares the cells' volumes with the box and with the solid from the grains
+//! alone, and the units with their cells ([`check`], docs/method.md §6.9): a difference beyond
+//! round-off is [`PoreError::CrossCheck`], never a silent porosity.
+//!
 //! [`shape`] holds the pore-unit shape library and the local pc(s) law of Eq. 1; [`geom`] the
 //! geometry kernels.
 
 pub mod cells;
+pub mod check;
+pub mod frame;
 pub mod geom;
 pub mod rates;
 pub mod shape;
@@ -44,6 +53,8 @@ use crate::par::slab::Slabs;
 use crate::par::{Comm, ExactSum, GidHalo};
 use crate::tri::Triangulation;
 use cells::{CapShares, CellRec, GrainPoint, IdSpace, LocalCell, LocalStats, PointSet, REC_LEN};
+pub use check::VolumeChecks;
+pub use frame::Frame;
 use rustc_hash::FxHashMap;
 use std::ops::Range;
 use thiserror::Error;
@@ -66,11 +77,23 @@ pub enum PoreError {
     UnitBeyondMargin { unit: u64, margin_diameters: f64 },
     #[error("slab of rank {rank} is thinner than the triangulation halo ({halo} m); use fewer ranks or a thinner halo")]
     SlabTooThin { rank: usize, halo: f64 },
+    #[error(
+        "cross-check failed: {what}: {first:.12e} against {second:.12e}, a relative difference of {rel:.2e} \
+         (allowed {tolerance:.0e}, docs/method.md §6.9); {hint}"
+    )]
+    CrossCheck { what: &'static str, first: f64, second: f64, rel: f64, tolerance: f64, hint: String },
 }
 
 /// The assembly as one rank holds it: what the flow stage and the output read.
 #[derive(Debug, Clone, Default)]
 pub struct Assembly {
+    /// Origin of the frame the assembly computes in, in user coordinates \[m\] ([`Frame`],
+    /// docs/method.md §3.7): every position below (unit positions, cell centres and vertices, slab
+    /// coordinates) is relative to it; add it for user coordinates. Lengths, areas and volumes are
+    /// the same in both.
+    pub origin: [f64; 3],
+    /// The cross-checks of the last assembly ([`check`], docs/method.md §6.9).
+    pub checks: VolumeChecks,
     /// The merged network of all cells (rank 0 only).
     pub network: Option<Network>,
     /// Units this rank owns (contiguous global ids) followed by its halo units, ascending.
@@ -137,7 +160,7 @@ fn unpack_unit(r: &[f64]) -> PoreUnit {
 }
 
 /// Why the kept topology cannot serve the new positions and radii: the caller rebuilds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Stale {
     /// Cells that turned over (summed over ranks).
     Inverted(usize),
@@ -147,6 +170,8 @@ pub enum Stale {
     GrainLost(u64),
     /// Cells whose orthosphere now reaches beyond the halo (summed over ranks).
     Uncertified(usize),
+    /// The cells' cross-checks fail on the kept topology (the largest relative difference).
+    CrossCheck(f64),
 }
 
 /// The pore-unit assembly kept across steps (one rank's part): the topology of the last build and
@@ -154,9 +179,13 @@ pub enum Stale {
 #[derive(Debug, Clone)]
 pub struct PoreState {
     pub settings: PoresSection,
-    /// The slabs of the last build (cell and unit ownership stay with them until the next build).
+    /// The frame of the last build: the points, cells and units below are in its coordinates.
+    pub frame: Frame,
+    /// The slabs of the last build, in frame coordinates (cell and unit ownership stay with them
+    /// until the next build).
     pub slabs: Slabs,
-    /// This rank's points (owned and halo grains, wall vertices), by global id.
+    /// This rank's points (owned and halo grains, wall vertices), by global id, in frame
+    /// coordinates.
     pub points: PointSet,
     tri: Triangulation,
     /// The cells this rank keeps, in global cell order.
@@ -212,6 +241,15 @@ fn with_halo_grains(owned: &[GrainPoint], slabs: &Slabs, halo: f64, comm: &Comm)
     all
 }
 
+/// Grains of this rank's slab that are no vertex of the triangulation `tri` of `ps`, summed over
+/// ranks (collective).
+fn hidden_owned_grains(tri: &Triangulation, ps: &PointSet, slabs: &Slabs, me: usize, comm: &Comm) -> u64 {
+    let n = (0..ps.gid.len()).filter(|&i| ps.radius[i] > 0.0 && slabs.owner(ps.pos[i][slabs.axis]) == me && !tri.is_vertex(i as u32)).count();
+    let mut h = [n as u64];
+    comm.sum_u64_in_place(&mut h);
+    h[0]
+}
+
 /// Adjacency of the kept cells through the triangulation: the kept neighbour across each canonical
 /// facet, [`BOUNDARY`] for a facet on a wall of the box with no cell behind it, [`MISSING`] for a
 /// neighbour the rank does not keep (or a local hull facet away from the walls).
@@ -242,8 +280,12 @@ fn kept_adjacency(tri: &Triangulation, ps: &PointSet, ids: IdSpace, cells: &[Loc
 
 impl PoreState {
     /// Builds the assembly of the grains each rank owns (`owned`, with global ids 0..N), in the box
-    /// whose wall planes are `walls`, cut into `slabs`. Collective.
+    /// whose wall planes are `walls`, cut into `slabs`, all in user coordinates; the assembly
+    /// computes in the box's [`Frame`]. Ends with the cross-checks ([`check`]), whose failure is
+    /// an error. Collective.
     pub fn build(owned: &[GrainPoint], walls: &WallPlanes, slabs: &Slabs, s: &PoresSection, comm: &Comm) -> Result<Self, PoreError> {
+        let frame = Frame::of_box(walls);
+        let (owned, walls, slabs) = (&frame.grains(owned), &frame.walls(walls), &frame.slabs(slabs));
         let me = comm.rank();
         let mut ext = [owned.iter().map(|g| g.radius).fold(0.0, f64::max), owned.iter().map(|g| g.id as f64).fold(-1.0, f64::max)];
         comm.max_in_place(&mut ext);
@@ -286,6 +328,11 @@ impl PoreState {
         let end_owned = kept.partition_point(|c| c.refc < hi);
         let owned_cells = first_owned..end_owned;
         debug_assert!(kept[owned_cells.clone()].iter().all(|c| slabs.owner(c.refc) == me));
+        // The cells' cross-checks before anything is built on them (a grain outside the box would
+        // otherwise show up as a unit beyond the margin).
+        let hidden = hidden_owned_grains(&tri, &ps, slabs, me, comm);
+        let mut checks = check::gather_cells(walls, &recs[owned_cells.clone()], owned.len(), &all, hidden, comm);
+        checks.verify_cells(check::TOLERANCE)?;
 
         // The merge, on rank 0, over every rank's owned cells; each rank gets back the units of its
         // cells, the range of units it owns and their cell counts.
@@ -354,6 +401,7 @@ impl PoreState {
         let partner = kept_adjacency(&tri, &ps, ids, &kept);
         let mut st = PoreState {
             settings: s.clone(),
+            frame,
             slabs: slabs.clone(),
             points: ps,
             tri,
@@ -372,7 +420,7 @@ impl PoreState {
             kept_ties: 0,
             last_staleness: Default::default(),
             max_diameter: d_max,
-            assembly: Assembly { ids, network, ..Default::default() },
+            assembly: Assembly { origin: frame.origin, ids, network, ..Default::default() },
         };
         st.mark_unknown_cells();
         st.halo_ids = st.neighbour_units();
@@ -380,6 +428,10 @@ impl PoreState {
         st.assemble(comm)?;
         st.assembly.local = st.local_stats(tri_s, geometry_s, comm);
         st.network_stats(comm);
+        let (range, a) = (st.owned_cells.clone(), &st.assembly);
+        checks.add_units(&st.recs[range.clone()], &st.unit_of[range], &a.units[..a.owned_units], comm);
+        st.assembly.checks = checks;
+        checks.verify_units(check::TOLERANCE)?;
         Ok(st)
     }
 
@@ -533,11 +585,15 @@ impl PoreState {
     }
 
     /// Moves the points to the grains' current positions and radii (`owned`, this rank's grains,
-    /// ids as at the build) and the walls to `walls`, and recomputes cell, unit and throat geometry
-    /// on the kept topology. Returns `Ok(Some(why))`, changing nothing the flow reads, when the
-    /// topology no longer holds and must be rebuilt. Collective.
+    /// ids as at the build) and the walls to `walls` (user coordinates, put in the build's frame),
+    /// and recomputes cell, unit and throat geometry on the kept topology. Returns `Ok(Some(why))`,
+    /// changing nothing the flow reads, when the topology no longer holds and must be rebuilt: also
+    /// when the cells' cross-checks fail on it (a kept topology that is non-regular within the
+    /// tolerance can miss a lens that a rebuild has). The units' cross-check failing is an error.
+    /// Collective.
     pub fn update_geometry(&mut self, owned: &[GrainPoint], walls: &WallPlanes, comm: &Comm) -> Result<Option<Stale>, PoreError> {
         let t0 = std::time::Instant::now();
+        let (owned, walls) = (&self.frame.grains(owned), &self.frame.walls(walls));
         let ids = self.assembly.ids;
         let all = with_halo_grains(owned, &self.slabs, self.halo_width, comm);
         let at: FxHashMap<u64, usize> = all.iter().enumerate().map(|(k, g)| (g.id, k)).collect();
@@ -598,10 +654,20 @@ impl PoreState {
         if bad[0] > 0 {
             return Ok(Some(Stale::Uncertified(bad[0] as usize)));
         }
+        let hidden = hidden_owned_grains(&moved, &points, &self.slabs, me, comm);
+        let range = self.owned_cells.clone();
+        let mut checks = check::gather_cells(walls, &recs[range.clone()], owned.len(), &all, hidden, comm);
+        if checks.verify_cells(check::TOLERANCE).is_err() {
+            return Ok(Some(Stale::CrossCheck(checks.max_difference())));
+        }
         self.tri = moved;
         self.points = points;
         self.recs = recs;
         self.assemble(comm)?;
+        let a = &self.assembly;
+        checks.add_units(&self.recs[range.clone()], &self.unit_of[range], &a.units[..a.owned_units], comm);
+        self.assembly.checks = checks;
+        checks.verify_units(check::TOLERANCE)?;
         self.assembly.local.geometry_s = t0.elapsed().as_secs_f64();
         Ok(None)
     }
@@ -609,6 +675,12 @@ impl PoreState {
     /// The geometry of the cells this rank keeps, in global cell order.
     pub fn kept_cells(&self) -> &[CellRec] {
         &self.recs
+    }
+
+    /// The cells of the units this rank owns, each once with its unit's global id, in global cell
+    /// order (the cells of a unit may lie in a neighbour's slab; the rank keeps them all).
+    pub fn cells_of_owned_units(&self) -> impl Iterator<Item = (&CellRec, u64)> + '_ {
+        self.recs.iter().zip(&self.unit_of).filter(|(_, u)| self.owned_units.contains(u)).map(|(c, &u)| (c, u))
     }
 }
 

@@ -38,6 +38,9 @@ pub struct FlowStage {
     /// Saturation at the last pass and the time of the last change above the steady rate.
     sw_last: f64,
     pub csv: Option<std::path::PathBuf>,
+    /// Largest difference of the water in the cells against the water in the units, relative to
+    /// the void volume, over the run's passes (docs/method.md §9.7).
+    water_in_cells_max: f64,
 }
 
 /// The group of the flow time series in the run file.
@@ -84,6 +87,16 @@ fn restore(d: &mut DynamicFlow, b: &crate::io::checkpoint::FlowBlock, comm: &Com
     Ok(())
 }
 
+/// The water in the cells of this rank's owned units against the water in those units
+/// ([`crate::flow::water_in_cells`]); the relative difference, or the error as a conservation
+/// failure of step `step` (collective).
+fn check_water_in_cells(pores: &PoreState, tp: &TwoPhase, step: u64, comm: &Comm) -> Result<f64, SimError> {
+    let net = &tp.net;
+    let st = &tp.state;
+    let cells = pores.cells_of_owned_units().filter_map(|(c, g)| net.local(g).filter(|&i| i < net.n_owned()).map(|i| (c.void_volume, st.saturation[i])));
+    crate::flow::water_in_cells(cells, &st.water[..net.n_owned()], comm).map_err(|e| SimError::Conservation { step, what: e.to_string() })
+}
+
 impl FlowStage {
     /// Builds the pore-unit assembly of the current packing and the initial flow state, and writes
     /// the assembly to the run file (collective).
@@ -120,6 +133,7 @@ impl FlowStage {
             mean_radius,
             sw_last: f64::NAN,
             csv: None,
+            water_in_cells_max: 0.0,
         };
         if let Some(b) = sim.restarted.as_ref().and_then(|r| r.flow.as_ref()) {
             let g = |n: &str, d: f64| b.scalar(n).unwrap_or(d);
@@ -127,6 +141,7 @@ impl FlowStage {
             st.dt_range = (g("dt_min", f64::INFINITY), g("dt_max", 0.0), g("dt_sum", 0.0));
             st.s_range = (g("s_min", f64::INFINITY), g("s_max", f64::NEG_INFINITY));
             st.sw_last = g("sw_last", f64::NAN);
+            st.water_in_cells_max = g("water_in_cells_max", 0.0);
         }
         st.track_saturation_range(comm);
         Ok(st)
@@ -181,6 +196,7 @@ impl FlowStage {
             ("s_min".into(), self.s_range.0),
             ("s_max".into(), self.s_range.1),
             ("sw_last".into(), self.sw_last),
+            ("water_in_cells_max".into(), self.water_in_cells_max),
         ];
         if let Model::Dynamic(d) = &self.model {
             b.scalars.extend([
@@ -236,14 +252,15 @@ impl FlowStage {
                     d.dt = (end_time - d.time).max(d.settings.min_time_step);
                 }
                 let rep = d.step(&Sources::default(), comm)?;
-                let err = d.check_balance(comm);
-                if !err.is_finite() {
-                    return Err(SimError::Conservation { step: sim.step, what: "non-finite water balance".into() });
-                }
+                d.verify_balance(comm).map_err(|e| SimError::Conservation { step: sim.step, what: e.to_string() })?;
+                let cells = check_water_in_cells(&self.pores, &d.tp, sim.step, comm)?;
+                self.water_in_cells_max = self.water_in_cells_max.max(cells);
                 (rep, d.time, d.steps)
             }
             Model::QuasiStatic { tp, result } => {
                 *result = Some(quasi_static::drain(tp, &self.settings.quasi_static, comm));
+                let cells = check_water_in_cells(&self.pores, tp, sim.step, comm)?;
+                self.water_in_cells_max = self.water_in_cells_max.max(cells);
                 self.step_seconds += t0.elapsed().as_secs_f64();
                 self.track_saturation_range(comm);
                 self.write_curve(io, comm)?;
@@ -368,6 +385,7 @@ impl FlowStage {
         s.set("max_saturation", self.s_range.1);
         s.set("flow_figures", f);
         s.set("flow_wall_time_s", self.step_seconds);
+        s.set("water_in_cells_max_difference", self.water_in_cells_max);
         match &self.model {
             Model::Dynamic(d) => {
                 s.set("water_balance_error", d.book.max_error);

@@ -606,7 +606,7 @@ impl Simulation {
         }
         let mut extra = crate::io::summary::Summary::default();
         if end != EndReason::Interrupted {
-            self.end_stages(io, &mut extra, comm)?;
+            self.end_stages(io, &mut extra, &st.output.last, comm)?;
         }
         if let Some(g) = &st.growth {
             g.summary(self, &mut extra, comm);
@@ -645,12 +645,14 @@ impl Simulation {
     }
 
     /// The end-of-run stages of the plan: the pore-unit assembly of the final packing and the
-    /// saturated solve on it, each written to the run file and summarised in `s`.
-    fn end_stages(&mut self, io: &mut RunIo, s: &mut crate::io::summary::Summary, comm: &Comm) -> Result<(), SimError> {
+    /// saturated solve on it, each written to the run file and summarised in `s`. `last` is the
+    /// measurement of the final packing, whose porosity the assembly's is checked against.
+    fn end_stages(&mut self, io: &mut RunIo, s: &mut crate::io::summary::Summary, last: &SeriesRow, comm: &Comm) -> Result<(), SimError> {
         let plan = self.plan().end;
         let (Some(ps), true) = (self.case.pores.clone(), plan.contains(&StageId::PoreAssembly)) else { return Ok(()) };
         let t = Instant::now();
         let a = self.build_pores(&ps, comm)?;
+        self.check_porosity(&a, last)?;
         let build_s = t.elapsed().as_secs_f64();
         io.file.write_pores(&a, ps.write_mesh, comm)?;
         self.timers.add(StageId::PoreAssembly, t.elapsed().as_secs_f64());
@@ -667,6 +669,32 @@ impl Simulation {
         let phi = a.network.as_ref().map_or(f64::NAN, |net| net.stats.network_void_volume / net.stats.box_volume);
         summary::flow_summary(s, &sol, fs.solver.method.name(), d_mean, phi);
         Ok(())
+    }
+
+    /// The DEM's porosity of the measurement `row` (spheres less the lenses of its contact pairs
+    /// and the caps of its wall contacts, over the box of the walls) against the porosity of the
+    /// assembly's cells, when `row` measured the packing the assembly was built on and all six
+    /// walls bound the box (an open wall's box is the grains' extent in the DEM, the wall plane in
+    /// the assembly). An error beyond [`crate::pore::check::TOLERANCE`] (docs/method.md §6.9).
+    fn check_porosity(&self, a: &crate::pore::Assembly, row: &SeriesRow) -> Result<(), SimError> {
+        if row.step != self.step || !(0..6).all(|k| self.walls.is_active(k)) {
+            return Ok(());
+        }
+        let tolerance = crate::pore::check::TOLERANCE;
+        let cells = a.checks.porosity_from_cells();
+        let rel = (row.porosity - cells).abs();
+        if rel <= tolerance {
+            return Ok(());
+        }
+        Err(crate::pore::PoreError::CrossCheck {
+            what: "the porosity of the DEM measurement against the porosity of the cells",
+            first: row.porosity,
+            second: cells,
+            rel,
+            tolerance,
+            hint: format!("the grains' own route gives {:.12e}", a.checks.porosity_from_grains()),
+        }
+        .into())
     }
 
     /// The pore-unit assembly of the current packing (collective).

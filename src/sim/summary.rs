@@ -98,6 +98,11 @@ pub(crate) fn pore_summary(s: &mut Summary, a: &Assembly, build_s: f64, comm: &C
     s.set("cells", a.total_cells);
     s.set("pore_units", a.total_units);
     s.set("throats", a.total_throats);
+    // The cross-checks (docs/method.md §6.9), which the assembly passed, and its frame (§3.7).
+    s.set("solid_volume_m3", a.checks.solid_volume);
+    s.set("porosity_from_grains", a.checks.porosity_from_grains());
+    s.set("cross_check_max_difference", a.checks.max_difference());
+    s.set("frame_origin_m", a.origin);
     let own = &a.units[..a.owned_units];
     let radii: Vec<f64> = a.throats[..a.owned_throats].iter().map(|t| t.radius).collect();
     let nc: Vec<f64> = own.iter().flat_map(|u| [u.n as f64, u.cells as f64]).collect();
