@@ -1180,7 +1180,7 @@ fn known() -> Vec<Known> {
     vec![
         Known {
             id: "tagged-table-extra-key",
-            owner: "h1 (src/case: deny_unknown_fields on every variant)",
+            owner: "issue 11 (src/case: deny_unknown_fields on every variant)",
             what: "a key inside a tagged inline table that its variant does not have is accepted and ignored \
                    (`initial = { kind = \"random\", bogus = 1 }`, `damping = { model = \"none\", fraction = 0.3 }`, \
                    `x_min = { mode = \"fixed\", stress = 10 }`, solver `method = { type = \"pcg\", restart = 5 }`)",
@@ -1193,25 +1193,25 @@ fn known() -> Vec<Known> {
         },
         Known {
             id: "array-length",
-            owner: "h1 (src/case: fixed-length arrays)",
+            owner: "issue 11 (src/case: fixed-length arrays)",
             what: "a 3-vector (`box.size`, `box.origin`, `dem.gravity`) with more than 3 elements is accepted and cut to 3",
             applies: |f, _| f.kind == "altered-value" && f.detail.contains("array of"),
         },
         Known {
             id: "run-name",
-            owner: "h1 (src/case: output names inside the output folder)",
+            owner: "issue 11 (src/case: output names inside the output folder)",
             what: "`run.name` with a `/`, `..` or empty is accepted (`../../escape` writes outside the output folder)",
             applies: |f, _| f.kind == "unsafe-name",
         },
         Known {
             id: "time-step-range",
-            owner: "h1 (src/case: time step against the critical step, ranges from the physics)",
+            owner: "issue 11 (src/case: time step against the critical step, ranges from the physics)",
             what: "an accepted case whose time step is not a finite positive number, or above the critical step",
             applies: |f, _| f.kind == "bad-time-step",
         },
         Known {
             id: "placement-overflow",
-            owner: "h1 (src/case: ranges of grains.diameter and box.size)",
+            owner: "issue 11 (src/case: ranges of grains.diameter and box.size)",
             what: "random placement with a tiny diameter or a box many diameters wide: `capacity overflow` panic, or a \
                    failed allocation of the (box / diameter)^3 cell grid (246 GB for a 1 m box of 460 um grains) that \
                    aborts, in `dem/packing.rs`",
@@ -1222,13 +1222,13 @@ fn known() -> Vec<Known> {
         },
         Known {
             id: "checkpoint-interval",
-            owner: "h1 (src/case: intervals shorter than the time step refused)",
+            owner: "issue 11 (src/case: intervals shorter than the time step refused)",
             what: "`checkpoint.sim_interval` far below the time step: the run hangs before its first step",
             applies: |f, c| f.kind == "hang" && c.doc.and_then(|d| get_f64(d, "checkpoint.sim_interval")).is_some_and(|t| t < 1e-6),
         },
         Known {
             id: "physics-ranges",
-            owner: "h1 (src/case: every key's range from the physics)",
+            owner: "issue 11 (src/case: every key's range from the physics)",
             what: "allowed extreme settings (density, modulus, box size, gravity, wall mass, load, explicit time \
                    step, safety > 0.5) that blow up or give nonsense in a run",
             applies: |f, c| {
@@ -1239,7 +1239,7 @@ fn known() -> Vec<Known> {
         },
         Known {
             id: "packing-box",
-            owner: "h1 (sim::preflight, in progress: packing file checks)",
+            owner: "issue 11 (sim::preflight: packing file checks)",
             what: "a packing with grains outside the box, larger than the box, far from the origin or without a `# box` \
                    line runs to the end (porosities outside [0, 1])",
             applies: |f, c| {
