@@ -8,7 +8,7 @@ use swell_hpc::case::Case;
 use swell_hpc::par::Comm;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-use swell_hpc::sim::{EndReason, Progress, RunOptions, Simulation};
+use swell_hpc::sim::{Derived, EndReason, Progress, RunOptions, Simulation, TimeScales};
 
 #[derive(Parser, Debug)]
 #[command(name = "swell-hpc", version, about = "Unsaturated flow in deforming packings of swelling grains (DEM + pore units + IMPES)")]
@@ -47,8 +47,16 @@ enum Command {
         #[arg(long)]
         ranks: Option<usize>,
     },
-    /// Print derived quantities of a case (time steps, solid volume, expected box size).
-    Info { case: PathBuf },
+    /// Print derived quantities of a case (time steps, solid volume, expected box size) and the
+    /// paper's time scales tau_abs, tau_def, tau_flow (Eqs. 13-18, with K from a saturated solve of
+    /// the case's packing) and its regime of Fig. 5.
+    Info {
+        case: PathBuf,
+        /// Also write the figures as JSON: to FILE, or with no FILE (or `-`) to stdout in place of
+        /// the text.
+        #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "-")]
+        json: Option<PathBuf>,
+    },
     /// DEM benchmark: run a case (by default cases/bench-dem.toml) without per-step output and report
     /// grain-steps per second.
     Bench {
@@ -137,10 +145,27 @@ fn dispatch(cli: Cli, comm: &Comm) -> Result<Done, String> {
             }
             Ok(Done::Finished)
         }
-        Some(Command::Info { case }) => {
+        Some(Command::Info { case, json }) => {
             let c = load(&case)?;
+            let d = Simulation::derived(&c);
+            let t = swell_hpc::sim::time_scales(&c, comm); // collective: the permeameter
             if root {
-                print_info(&c);
+                let stdout_json = json.as_deref() == Some(Path::new("-"));
+                if !stdout_json {
+                    print_info(&c, &d, &t);
+                }
+                if let Some(p) = &json {
+                    let v = serde_json::json!({ "case": c.run.name, "derived": d, "time_scales": t });
+                    let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())? + "\n";
+                    if stdout_json {
+                        print!("{text}");
+                    } else {
+                        std::fs::write(p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+                    }
+                }
+                if t.tau_flow.seconds.is_none() && !t.tau_flow.infinite {
+                    eprintln!("swell-hpc info: warning: tau_flow {}", t.tau_flow.note);
+                }
             }
             Ok(Done::Finished)
         }
@@ -269,8 +294,7 @@ fn print_progress(p: &Progress) {
     );
 }
 
-fn print_info(c: &Case) {
-    let d = Simulation::derived(c);
+fn print_info(c: &Case, d: &Derived, t: &TimeScales) {
     println!("case                    {}", c.run.name);
     println!("grains                  {}", d.grains);
     println!("critical time step      {:.6e} s ({:?})", d.critical_time_step, c.dem.critical_step);
@@ -283,4 +307,29 @@ fn print_info(c: &Case) {
     if let Some(o) = d.overlap_at_target_stress {
         println!("overlap at target stress {:.3} % of a diameter (Hertz, F = sigma d^2)", 100.0 * o);
     }
+    print_time_scales(t);
+}
+
+/// The time scales block: one line per time (`name  value unit  (note)`; an infinite time prints
+/// `inf`, an unknown one `unknown`) and per ratio, and the regime of Fig. 5.
+fn print_time_scales(t: &TimeScales) {
+    let time = |s: &swell_hpc::sim::timescales::Scale| match s.seconds {
+        Some(x) => format!("{x:.6e} s"),
+        None if s.infinite => "inf".to_string(),
+        None => "unknown".to_string(),
+    };
+    println!("time scales (Sweijen et al. 2020, Sect. 3.3; f_w = {} at the start)", t.wetted_fraction);
+    println!("tau_abs                 {}  ({})", time(&t.tau_abs), t.tau_abs.note);
+    println!("tau_def                 {}  ({})", time(&t.tau_def), t.tau_def.note);
+    println!("tau_flow                {}  ({})", time(&t.tau_flow), t.tau_flow.note);
+    if let Some(f) = &t.flow {
+        println!("bed height l            {:.6e} m", f.bed_height_m);
+        println!("permeability K          {:.6e} m^2", f.permeability_m2);
+    }
+    for c in &t.comparisons {
+        let ratio = if c.ratio.is_nan() { "undefined".to_string() } else { format!("{:.4e}", c.ratio) };
+        let regime = if c.regime.is_empty() { String::new() } else { format!("regime {}: ", c.regime) };
+        println!("{:<16} (Eq. {}) {ratio}  {}  {regime}{}", c.pair.name(), c.pair.equation(), c.relation.symbol(), c.meaning);
+    }
+    println!("Fig. 5                  {}", t.fig5);
 }

@@ -26,6 +26,11 @@ impl Summary {
         self.map.get(key)
     }
 
+    /// The summary as one JSON object.
+    pub fn to_value(&self) -> Value {
+        Value::Object(self.map.clone())
+    }
+
     /// Writes the summary as pretty JSON to `path`, atomically.
     pub fn write(&self, path: &Path) -> Result<(), IoError> {
         let text = serde_json::to_string_pretty(&self.map).map_err(|e| IoError::file(path, e))?;

@@ -15,11 +15,13 @@ mod phase;
 pub mod preflight;
 mod stages;
 mod summary;
+pub mod timescales;
 mod timers;
 
 pub use measure::{balance, measure, Balance, Measurement, SeriesRow};
 pub use phase::{Phase, ProtocolStage};
 pub use timers::{StageId, Timers};
+pub use timescales::{time_scales, TimeScales};
 
 use crate::case::{Case, CaseError, InitialSpec, ProtocolSpec};
 use crate::dem::material::Material;
