@@ -51,6 +51,10 @@ pub enum Wetting {
     /// The bed is submerged in excess water: every grain is wetted all round (f_w = 1) and the
     /// water is unlimited; no pore network and no flow solve.
     Submerged,
+    /// The grains take the pore water (the paper's model): f_w of a grain is its surface in wet
+    /// pore units over its surface in all units, and the water it takes leaves the wet units
+    /// around it. Needs `[pores]` and `flow.model = "dynamic"`.
+    Pores,
 }
 
 /// Swelling of the grains by the first-order law of Eq. 12, dR/dt = f_w k0 (R_max - R)
@@ -65,11 +69,14 @@ pub struct SwellingSection {
     pub max_radius_ratio: f64,
     /// Where the water comes from. Default `"submerged"`.
     pub wetting: Wetting,
+    /// With `wetting = "pores"`: the most DEM steps inside one flow step (the coupled interval is
+    /// a whole number of DEM steps, at most the flow's own step; docs/method.md §10.3). Default 200.
+    pub max_dem_substeps: u64,
 }
 
 impl Default for SwellingSection {
     fn default() -> Self {
-        Self { k0: 1.0, max_radius_ratio: 3.6, wetting: Wetting::Submerged }
+        Self { k0: 1.0, max_radius_ratio: 3.6, wetting: Wetting::Submerged, max_dem_substeps: 200 }
     }
 }
 
@@ -568,14 +575,7 @@ pub struct WallSet {
 
 impl Default for WallSet {
     fn default() -> Self {
-        Self {
-            x_min: WallSpec::Fixed,
-            x_max: WallSpec::Fixed,
-            y_min: WallSpec::Fixed,
-            y_max: WallSpec::Fixed,
-            z_min: WallSpec::Fixed,
-            z_max: WallSpec::Fixed,
-        }
+        Self { x_min: WallSpec::Fixed, x_max: WallSpec::Fixed, y_min: WallSpec::Fixed, y_max: WallSpec::Fixed, z_min: WallSpec::Fixed, z_max: WallSpec::Fixed }
     }
 }
 
@@ -611,14 +611,7 @@ pub struct BoxSection {
 
 impl Default for BoxSection {
     fn default() -> Self {
-        Self {
-            origin: [0.0; 3],
-            size: [0.01; 3],
-            wall_young_modulus: None,
-            wall_poisson_ratio: None,
-            wall_friction_deg: None,
-            walls: WallSet::default(),
-        }
+        Self { origin: [0.0; 3], size: [0.01; 3], wall_young_modulus: None, wall_poisson_ratio: None, wall_friction_deg: None, walls: WallSet::default() }
     }
 }
 
@@ -791,14 +784,7 @@ pub struct OutputSection {
 
 impl Default for OutputSection {
     fn default() -> Self {
-        Self {
-            dir: PathBuf::from("out/case"),
-            snapshot_every: 0,
-            timeseries_every: 100,
-            flow_snapshot_every: 0,
-            progress_interval_s: 5.0,
-            final_packing: true,
-        }
+        Self { dir: PathBuf::from("out/case"), snapshot_every: 0, timeseries_every: 100, flow_snapshot_every: 0, progress_interval_s: 5.0, final_packing: true }
     }
 }
 
@@ -817,8 +803,7 @@ impl Case {
 
     /// Reads, parses and validates a case file.
     pub fn from_file(path: &Path) -> Result<Case, CaseError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| CaseError::Io { path: path.to_path_buf(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| CaseError::Io { path: path.to_path_buf(), message: e.to_string() })?;
         let base = path.parent().unwrap_or(Path::new("."));
         Self::from_toml_str(&text, base)
     }

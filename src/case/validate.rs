@@ -205,25 +205,30 @@ impl Case {
         }
 
         let d = &self.dem;
-        within("dem.time_step_safety", d.time_step_safety, d.time_step_safety >= 1e-5 && d.time_step_safety <= 1.0, "must be in [1e-5, 1] (and the step at most 0.4 of the Rayleigh critical step, checked with the packing)")?;
+        within(
+            "dem.time_step_safety",
+            d.time_step_safety,
+            d.time_step_safety >= 1e-5 && d.time_step_safety <= 1.0,
+            "must be in [1e-5, 1] (and the step at most 0.4 of the Rayleigh critical step, checked with the packing)",
+        )?;
         if let Some(dt) = d.time_step {
             positive("dem.time_step", dt)?;
         }
-        within("dem.skin_fraction", d.skin_fraction, d.skin_fraction > 0.0 && d.skin_fraction <= 2.0, "must be in (0, 2] (a fraction of the largest diameter)")?;
+        within(
+            "dem.skin_fraction",
+            d.skin_fraction,
+            d.skin_fraction > 0.0 && d.skin_fraction <= 2.0,
+            "must be in (0, 2] (a fraction of the largest diameter)",
+        )?;
         for k in 0..3 {
             within(&format!("dem.gravity[{k}]"), d.gravity[k], true, "must be a finite acceleration in m/s^2")?;
         }
         match d.damping {
             DampingSpec::None => {}
-            DampingSpec::Viscous { restitution } => within(
-                "dem.damping.restitution",
-                restitution,
-                restitution > 0.0 && restitution <= 1.0,
-                "must be in (0, 1]",
-            )?,
-            DampingSpec::Local { fraction } => {
-                within("dem.damping.fraction", fraction, (0.0..1.0).contains(&fraction), "must be in [0, 1)")?
+            DampingSpec::Viscous { restitution } => {
+                within("dem.damping.restitution", restitution, restitution > 0.0 && restitution <= 1.0, "must be in (0, 1]")?
             }
+            DampingSpec::Local { fraction } => within("dem.damping.fraction", fraction, (0.0..1.0).contains(&fraction), "must be in [0, 1)")?,
         }
 
         if let ProtocolSpec::Compaction {
@@ -251,11 +256,7 @@ impl Case {
             within("protocol.procedure.servo_gain", *servo_gain, *servo_gain > 0.0 && *servo_gain <= 1.0, "must be in (0, 1]")?;
             positive("protocol.procedure.max_wall_speed", *max_wall_speed)?;
             if !b.walls.as_array().iter().any(|w| matches!(w, WallSpec::Servo { .. })) {
-                return Err(bad(
-                    "protocol.procedure.kind",
-                    "\"compaction\"",
-                    "needs at least one wall with mode = \"servo\" in [box.walls]",
-                ));
+                return Err(bad("protocol.procedure.kind", "\"compaction\"", "needs at least one wall with mode = \"servo\" in [box.walls]"));
             }
         }
 
@@ -297,7 +298,12 @@ impl Case {
         within("checkpoint.wall_interval_s", ck.wall_interval_s, ck.wall_interval_s >= 0.0, "must be >= 0 (0 = off)")?;
 
         if let Some(p) = &self.pores {
-            within("pores.entry_factor", p.entry_factor, p.entry_factor > 0.0 && p.entry_factor <= 10.0, "must be in (0, 10] (2 for inscribed radii, 1 for MS-P)")?;
+            within(
+                "pores.entry_factor",
+                p.entry_factor,
+                p.entry_factor > 0.0 && p.entry_factor <= 10.0,
+                "must be in (0, 10] (2 for inscribed radii, 1 for MS-P)",
+            )?;
             within(
                 "pores.surface_tension",
                 p.surface_tension,
@@ -336,7 +342,11 @@ impl Case {
                             }
                             for (k, r) in rows.iter().enumerate() {
                                 if !(r[0].is_finite() && r[1].is_finite() && r[1].abs() <= pmax) {
-                                    return Err(bad(&key, format!("row {k} = {r:?}"), &format!("finite (time [s], pressure [Pa]) rows with |p| <= {pmax:e} Pa")));
+                                    return Err(bad(
+                                        &key,
+                                        format!("row {k} = {r:?}"),
+                                        &format!("finite (time [s], pressure [Pa]) rows with |p| <= {pmax:e} Pa"),
+                                    ));
                                 }
                                 if k > 0 && r[0] <= rows[k - 1][0] {
                                     return Err(bad(&key, format!("row {k} at t = {}", r[0]), "times must increase from row to row"));
@@ -359,11 +369,12 @@ impl Case {
                 return Err(bad("flow.walls", format!("air pressures {air:?}"), "every air reservoir at one pressure (the air phase is not solved for)"));
             }
             if f.model != FlowModel::Saturated {
-                if self.run.max_steps > 0 {
+                let coupled = self.swelling.as_ref().is_some_and(|s| s.wetting == crate::case::Wetting::Pores);
+                if self.run.max_steps > 0 && !coupled {
                     return Err(bad(
                         "run.max_steps",
                         self.run.max_steps,
-                        "0 with a two-phase flow model: two-phase flow runs on a rigid packing; the grains move with the swelling coupling",
+                        "0 with a two-phase flow model: two-phase flow runs on a rigid packing; the grains move with the swelling coupling (swelling.wetting = \"pores\")",
                     ));
                 }
                 if air.is_empty() {
@@ -388,16 +399,36 @@ impl Case {
                 pressure_ok("flow.quasi_static.pc_max", p)?;
             }
             let d = &f.dynamic;
-            within("flow.dynamic.max_saturation_change", d.max_saturation_change, d.max_saturation_change > 0.0 && d.max_saturation_change <= 0.5, "must be in (0, 0.5]")?;
+            within(
+                "flow.dynamic.max_saturation_change",
+                d.max_saturation_change,
+                d.max_saturation_change > 0.0 && d.max_saturation_change <= 0.5,
+                "must be in (0, 0.5]",
+            )?;
             if d.max_picard_iterations == 0 || d.max_picard_iterations > 100 {
                 return Err(bad("flow.dynamic.max_picard_iterations", d.max_picard_iterations, "must be in [1, 100]"));
             }
             within("flow.dynamic.picard_tolerance", d.picard_tolerance, d.picard_tolerance > 0.0 && d.picard_tolerance < 1.0, "must be in (0, 1)")?;
             positive("flow.dynamic.initial_time_step", d.initial_time_step)?;
             positive("flow.dynamic.min_time_step", d.min_time_step)?;
-            within("flow.dynamic.max_time_step", d.max_time_step, d.max_time_step >= d.initial_time_step && d.max_time_step >= d.min_time_step, "must be >= flow.dynamic.initial_time_step and >= flow.dynamic.min_time_step")?;
-            within("flow.dynamic.residual_saturation", d.residual_saturation, d.residual_saturation > 0.0 && d.residual_saturation < 0.5, "must be in (0, 0.5): the immobile water left in a drained unit")?;
-            within("flow.dynamic.film_floor", d.film_floor, d.film_floor >= 0.0 && d.film_floor <= 1.0, "must be in [0, 1] (a fraction of the saturated conductance)")?;
+            within(
+                "flow.dynamic.max_time_step",
+                d.max_time_step,
+                d.max_time_step >= d.initial_time_step && d.max_time_step >= d.min_time_step,
+                "must be >= flow.dynamic.initial_time_step and >= flow.dynamic.min_time_step",
+            )?;
+            within(
+                "flow.dynamic.residual_saturation",
+                d.residual_saturation,
+                d.residual_saturation > 0.0 && d.residual_saturation < 0.5,
+                "must be in (0, 0.5): the immobile water left in a drained unit",
+            )?;
+            within(
+                "flow.dynamic.film_floor",
+                d.film_floor,
+                d.film_floor >= 0.0 && d.film_floor <= 1.0,
+                "must be in [0, 1] (a fraction of the saturated conductance)",
+            )?;
             within("flow.dynamic.steady_rate", d.steady_rate, d.steady_rate > 0.0, "must be > 0 [1/s]")?;
             within("flow.dynamic.entry_margin", d.entry_margin, (0.0..=1.0).contains(&d.entry_margin), "must be in [0, 1]")?;
             if d.max_steps == 0 {
@@ -437,8 +468,32 @@ impl Case {
                         return Err(bad(
                             "swelling.wetting",
                             "submerged",
-                            "no [pores] or [flow] section: a submerged bed has unlimited water and no pore network (swelling from the pore water is not available yet)",
+                            "no [pores] or [flow] section: a submerged bed has unlimited water and no pore network (for swelling from the pore water: swelling.wetting = \"pores\")",
                         ));
+                    }
+                }
+                crate::case::Wetting::Pores => {
+                    let Some(f) = &self.flow else {
+                        return Err(bad("swelling.wetting", "pores", "needs [pores] and [flow] with flow.model = \"dynamic\""));
+                    };
+                    if self.pores.is_none() || f.model != crate::case::FlowModel::Dynamic {
+                        return Err(bad(
+                            "swelling.wetting",
+                            "pores",
+                            "needs [pores] and [flow] with flow.model = \"dynamic\" (the coupled step is dynamic IMPES)",
+                        ));
+                    }
+                    for (k, w) in f.walls.as_array().iter().enumerate() {
+                        if matches!(w, crate::case::WallFlow::Water { .. }) {
+                            return Err(bad(
+                                &format!("flow.walls.{}", crate::case::WallSet::key(k)),
+                                "water",
+                                "no water reservoir with swelling.wetting = \"pores\" yet: the grains take only the pore water (air or no-flow walls)",
+                            ));
+                        }
+                    }
+                    if !(1..=100_000).contains(&sw.max_dem_substeps) {
+                        return Err(bad("swelling.max_dem_substeps", sw.max_dem_substeps, "must be in [1, 100000]"));
                     }
                 }
             }

@@ -27,7 +27,7 @@
 use super::clusters::clusters;
 use super::network::FlowNetwork;
 use super::system::{PressureSystem, SystemReport};
-use super::two_phase::{Figures, Role, TwoPhase, UnitPhase, WaterBook};
+use super::two_phase::{Figures, Role, TwoPhase, UnitPhase, UnitState, WaterBook};
 use super::FlowError;
 use crate::case::{DynamicSection, FlowSection, TimeStepRule};
 use crate::linalg::LinalgError;
@@ -92,12 +92,23 @@ pub struct StepReport {
     pub solve: Option<SystemReport>,
 }
 
-/// Per-unit rates of a step [m^3/s]: the volume change due to grain motion (drives the pressure,
-/// Eqs. 3 and 9) and the water absorbed by the grains (leaves the unit, Eq. 11). Owned units.
+/// Per-unit rates of a step [m^3/s], per local unit (owned, then halo; empty = zero): the rate of
+/// change of the void volume, dV/dt, whatever moved it (grain motion or growth), and the rate at
+/// which the grains take water out of the unit (Eq. 11's sink). The water balance of a unit over a
+/// step is then exact, V1 s1 = V0 s0 - dt (Q + A) with V1 = V0 + dt dV/dt: a saturated unit's row is
+/// Eq. 3 with the source -(dV/dt + A), an interface unit's is Eq. 9 with the storage at V1. Where
+/// the grains take exactly the water their growth displaces, dV/dt + A is the motion part of the
+/// volume change of `pore::rates` (docs/method.md §10.2).
 #[derive(Debug, Clone, Default)]
 pub struct Sources {
     pub deformation: Vec<f64>,
     pub absorption: Vec<f64>,
+}
+
+impl Sources {
+    fn get(v: &[f64], i: usize) -> f64 {
+        v.get(i).copied().unwrap_or(0.0)
+    }
 }
 
 /// The dynamic model as it lives across steps on one rank.
@@ -121,6 +132,9 @@ pub struct DynamicFlow {
     pub picard_iterations: u64,
     /// Linear solves that failed and were retried with a shorter step.
     pub failed_solves: u64,
+    /// Held saturated units (no path to air or a reservoir) whose grains took more water than their
+    /// volume gave up: they desaturate (an interface appears) rather than water being created.
+    pub desaturated_held: u64,
     /// Over every attempt: linear solves, Krylov iterations, AMG setup and solve seconds, and the
     /// seconds spent building the systems.
     pub solver_totals: SolverTotals,
@@ -137,6 +151,14 @@ pub struct DynamicFlow {
 /// at most this much is set to the bound and the difference booked as truncated water; beyond it
 /// the step is redone shorter.
 const BOUND_TOLERANCE: f64 = 1e-6;
+
+/// Void volume, relative to the mean unit's, at or below which a unit is a sliver for a step (it
+/// closes, or nearly: it leaves the pressure system and exchanges no water) [-].
+const SLIVER: f64 = 1e-6;
+
+/// Void volume, relative to the mean unit's, below which a unit's crossing of a bound does not
+/// shorten the step (it is truncated at the bound instead) [-].
+const TINY: f64 = 1e-3;
 
 /// Largest growth of the time step from one step to the next.
 const MAX_GROWTH: f64 = 2.0;
@@ -175,6 +197,7 @@ impl DynamicFlow {
             drains: 0,
             picard_iterations: 0,
             failed_solves: 0,
+            desaturated_held: 0,
             solver_totals: SolverTotals::default(),
             book,
             frozen,
@@ -317,13 +340,26 @@ impl DynamicFlow {
     /// Eq. 9 as the paper writes it.
     fn attempt(&mut self, dt: f64, src: &Sources, comm: &Comm) -> Result<Attempt, FlowError> {
         let t1 = self.time + dt;
-        let k = self.conductances();
+        let zero = |v: &Vec<f64>, i: usize| Sources::get(v, i);
+        // Void volume of each local unit at the end of the step [m^3].
+        let nl = self.tp.net.units.len();
+        let v1: Vec<f64> = (0..nl).map(|i| self.tp.net.units[i].volume + dt * zero(&src.deformation, i)).collect();
+        let sliver0: Vec<bool> = (0..nl).map(|i| self.tp.role[i] == Role::Free && v1[i] <= SLIVER * self.mean_volume).collect();
+        let mut k = self.conductances();
+        for (t, e) in self.tp.net.ends.iter().enumerate() {
+            if sliver0[e[0]] || sliver0[e[1]] {
+                k[t] = 0.0;
+            }
+        }
         let (fixed, _held) = self.fixed_units(&k, comm);
         let net = &self.tp.net;
         let n = net.n_owned();
-        let nl = net.units.len();
         let st = &self.tp.state;
-        let zero = |v: &Vec<f64>, i: usize| v.get(i).copied().unwrap_or(0.0);
+        // Slivers: units that (nearly) close within the step. They leave the system for the step,
+        // exchange no water, and keep what fits in their volume (the rest is truncated).
+        let sliver = sliver0;
+        let v1: Vec<f64> = v1.iter().map(|&v| v.max(0.0)).collect();
+        let fixed: Vec<bool> = fixed.iter().zip(&sliver).map(|(&f, &s)| f || s).collect();
         let pfix: Vec<f64> = (0..nl).map(|i| if fixed[i] { self.fixed_pressure(i, t1) } else { 0.0 }).collect();
         let s_min = self.settings.residual_saturation;
         let p_air = self.tp.p_air;
@@ -348,7 +384,7 @@ impl DynamicFlow {
                     // Newton: the tangent of the (extended) curve at the iterate; the first pass,
                     // at the state of time t, is the linearised IMPES of Eq. 9.
                     let c = extended_ds_dp(&law, p_air - p_m[i]);
-                    c * (net.units[i].volume / dt + zero(&src.deformation, i))
+                    c * v1[i] / dt
                 })
                 .collect();
             let mut diag = vec![0.0; nl];
@@ -402,12 +438,11 @@ impl DynamicFlow {
                 if fixed[i] {
                     rhs[i] = 0.0;
                 } else {
-                    let d = zero(&src.deformation, i);
+                    let (d, a) = (zero(&src.deformation, i), zero(&src.absorption, i));
                     if interface(i) {
-                        let v = net.units[i].volume;
-                        rhs[i] += -v * (s_m[i] - st.saturation[i]) / dt - st.saturation[i] * d;
+                        rhs[i] += -(v1[i] * s_m[i] - st.water[i]) / dt - a;
                     } else {
-                        rhs[i] += -d;
+                        rhs[i] += -d - a;
                     }
                 }
                 rhs[i] /= sq[i];
@@ -464,7 +499,19 @@ impl DynamicFlow {
             tot.solve_s += rep.solve.solve_time_s;
             tot.build_s += built;
             solve = Some(rep);
-            let mut p_next: Vec<f64> = (0..nl).map(|i| if i < n { if fixed[i] { pfix[i] } else { p_m[i] + y[i] / sq[i] } } else { 0.0 }).collect();
+            let mut p_next: Vec<f64> = (0..nl)
+                .map(|i| {
+                    if i < n {
+                        if fixed[i] {
+                            pfix[i]
+                        } else {
+                            p_m[i] + y[i] / sq[i]
+                        }
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
             net.refresh_halo(&mut p_next, 1, comm);
             // The new saturations on the curves, and the mass residual: how far the water the
             // fluxes leave in each interface unit is from the water its curve holds at the new
@@ -479,7 +526,7 @@ impl DynamicFlow {
                     // P_thr, whichever is smaller: where a curve is flat (many throats, pc close to
                     // P_thr over most of s) a tiny pressure change moves much water, and the
                     // residual is closed in pressure.
-                    let ds = (w_flux[i] / net.units[i].volume - s_next).abs();
+                    let ds = (w_flux[i] / v1[i] - s_next).abs();
                     let dp = ds / (extended_ds_dp(&law, p_air - p_next[i]) * law.p_thr).max(1e-300);
                     resid = resid.max(ds.min(dp));
                     s_m[i] = s_next;
@@ -513,12 +560,17 @@ impl DynamicFlow {
             if !interface(i) {
                 continue;
             }
-            let v = net.units[i].volume;
+            let v = v1[i];
             let s0 = st.saturation[i];
             let s1 = w_new[i] / v;
             let ds = (s1 - s0).abs() * v / v.max(self.mean_volume);
             max_ds = max_ds.max(ds);
-            let crossed = if s1 < -bound_tol {
+            // A unit far smaller than the mean (merged slivers next to wide throats) may swing past
+            // a bound within any step the others allow: it fills or empties, the excess truncated.
+            let tiny = v < TINY * self.mean_volume;
+            let crossed = if tiny {
+                None
+            } else if s1 < -bound_tol {
                 Some((0.0, 1.0))
             } else if s1 > 1.0 + bound_tol {
                 Some((1.0, -1.0))
@@ -582,11 +634,19 @@ impl DynamicFlow {
             self.book.out[w].add(out[w]);
         }
         for i in 0..n {
-            if self.tp.role[i] == Role::Free {
-                self.book.absorbed.add(dt * zero(&src.absorption, i));
+            let a = dt * zero(&src.absorption, i);
+            match self.tp.role[i] {
+                Role::Free => self.book.absorbed.add(a),
+                // A closed unit holds no water to give: what its grains take is booked as
+                // truncated (added) water (a sink lands there only through a remap).
+                Role::Closed if a != 0.0 => {
+                    self.book.absorbed.add(a);
+                    self.book.truncated_added.add(a);
+                }
+                _ => {}
             }
         }
-        let mut events = [0u64; 3];
+        let mut events = [0u64; 4];
         for i in 0..n {
             match self.tp.role[i] {
                 Role::Closed => continue,
@@ -596,9 +656,51 @@ impl DynamicFlow {
                 }
                 Role::Free => {}
             }
-            let v = net.units[i].volume;
+            let v = v1[i];
+            if sliver[i] {
+                let w0 = st.water[i] - dt * zero(&src.absorption, i);
+                let w = w0.clamp(0.0, v);
+                if w0 > w {
+                    self.book.truncated_removed.add(w0 - w);
+                } else if w > w0 {
+                    self.book.truncated_added.add(w - w0);
+                }
+                st.water[i] = w;
+                st.saturation[i] = if v > 0.0 { w / v } else { 0.0 };
+                if st.saturation[i] <= s_min {
+                    st.phase[i] = UnitPhase::Drained;
+                } else if st.phase[i] == UnitPhase::Saturated && w < v {
+                    st.phase[i] = UnitPhase::Interface;
+                }
+                continue;
+            }
             if fixed[i] && st.phase[i] != UnitPhase::Interface {
-                // Held and drained units keep their water.
+                // Drained units keep their (immobile) water in their new volume.
+                if st.phase[i] == UnitPhase::Drained {
+                    // Its grains may still take a sink given before it drained (within an interval).
+                    let w1 = st.water[i] - dt * zero(&src.absorption, i);
+                    let w = w1.max(0.0);
+                    self.book.truncated_added.add(w - w1);
+                    st.water[i] = w;
+                    st.saturation[i] = if v > 0.0 { w / v } else { 0.0 };
+                    continue;
+                }
+                // A held saturated unit exchanges no water; its grains take theirs. More water
+                // than the volume gives up opens an interface (no water is created); less is
+                // truncated at s = 1.
+                let w1 = st.water[i] - dt * zero(&src.absorption, i);
+                if w1 >= v {
+                    self.book.truncated_removed.add(w1 - v);
+                    st.water[i] = v;
+                    st.saturation[i] = 1.0;
+                } else {
+                    let w = w1.max(0.0);
+                    self.book.truncated_added.add(w - w1);
+                    st.water[i] = w;
+                    st.saturation[i] = w / v;
+                    st.phase[i] = if w / v <= s_min { UnitPhase::Drained } else { UnitPhase::Interface };
+                    events[3] += 1;
+                }
                 continue;
             }
             st.pressure[i] = p_new[i];
@@ -647,6 +749,11 @@ impl DynamicFlow {
                 UnitPhase::Drained => {}
             }
         }
+        // The units take their volumes at the end of the step.
+        for (u, &v) in self.tp.net.units.iter_mut().zip(&v1) {
+            u.volume = v;
+        }
+        let net = &self.tp.net;
         self.tp.state.refresh_halo(net, comm);
         let invaded = self.invade(&p_new, comm);
         events[0] = invaded;
@@ -660,7 +767,7 @@ impl DynamicFlow {
             }
             let law = self.law(i).expect("a free unit has a law");
             let s_new = self.tp.state.saturation[i];
-            let s = if lag { s_m.get(i).copied().unwrap_or(s_new).max(s_min) } else { s_new };
+            let s = if lag { s_m.get(i).copied().unwrap_or(s_new) } else { s_new }.max(s_min);
             let p_curve = self.tp.p_air - law.pc(s);
             mismatch = mismatch.max((self.tp.state.pressure[i] - p_curve).abs() / law.p_thr);
             self.tp.state.pressure[i] = p_curve;
@@ -673,6 +780,7 @@ impl DynamicFlow {
         self.invasions += events[0];
         self.fills += events[1];
         self.drains += events[2];
+        self.desaturated_held += events[3];
         self.time = t1;
         self.steps += 1;
         self.picard_iterations += iterations as u64;
@@ -827,6 +935,51 @@ impl DynamicFlow {
         let mut b = [best];
         comm.min_in_place(&mut b);
         b[0].is_finite().then_some(b[0])
+    }
+
+    /// Puts the flow on new geometry: the network `net` of the kept topology after a geometry update
+    /// (the same units and throats, `rebuilt = false`) or of a new topology (`rebuilt = true`, the
+    /// pressure system and its pattern start afresh), with the state `state` on its units. The
+    /// laws follow the new volumes (P_thr = 2 gamma / r_b, unless frozen at the start); a free unit
+    /// whose volume closed gives its water up as truncated (collective).
+    pub fn set_network(&mut self, net: FlowNetwork, mut state: UnitState, rebuilt: bool, comm: &Comm) -> Result<(), FlowError> {
+        let tp = TwoPhase::on_network(net, self.tp.walls.clone(), self.tp.gamma, comm)?;
+        let n = tp.net.n_owned();
+        for i in 0..tp.net.units.len() {
+            if tp.role[i] == Role::Closed && !state.pressure[i].is_finite() {
+                state.pressure[i] = tp.p_air;
+            }
+            if tp.role[i] == Role::Closed && state.water[i] != 0.0 {
+                if i < n {
+                    self.book.truncated_removed.add(state.water[i]);
+                }
+                state.water[i] = 0.0;
+                state.saturation[i] = 0.0;
+                state.phase[i] = UnitPhase::Drained;
+            }
+        }
+        if rebuilt {
+            self.system = None;
+            self.pattern = None;
+            self.frozen = tp.law.iter().map(|l| l.map_or(f64::INFINITY, |l| l.p_thr)).collect();
+        }
+        let mut sums = [0.0, 0.0];
+        for (i, u) in tp.net.owned_units().iter().enumerate() {
+            if tp.role[i] != Role::Closed {
+                sums[0] += u.volume;
+                sums[1] += 1.0;
+            }
+        }
+        comm.sum_in_place(&mut sums);
+        self.mean_volume = sums[0] / sums[1].max(1.0);
+        self.tp = tp;
+        self.tp.state = state;
+        Ok(())
+    }
+
+    /// The pressure a unit's state puts on its curve, for a unit with an interface \[Pa\].
+    pub fn curve_pressure(&self, i: usize, s: f64) -> Option<f64> {
+        self.law(i).map(|l| self.tp.p_air - l.pc(s.max(self.settings.residual_saturation)))
     }
 
     /// Drops the AMG setup the solves share, so that the next solve builds a new one. Done at

@@ -241,36 +241,9 @@ impl TwoPhase {
     /// reservoir can hold an interface at initial_pc, naming the lowest threshold pressure there.
     /// Collective.
     pub fn new(net: FlowNetwork, f: &FlowSection, surface_tension: f64, comm: &Comm) -> Result<Self, FlowError> {
-        let walls = f.walls.as_array();
-        let p_air = walls.iter().find_map(|w| w.air_pressure()).unwrap_or(0.0);
+        let mut tp = Self::on_network(net, f.walls.as_array(), surface_tension, comm)?;
+        let (net, role, law, air_wall, walls, p_air) = (&tp.net, &tp.role, &tp.law, &tp.air_wall, &tp.walls, tp.p_air);
         let n = net.units.len();
-        let mut role = Vec::with_capacity(n);
-        let mut air_wall = Vec::with_capacity(n);
-        let mut bad = u64::MAX;
-        let mut first_err = None;
-        for u in &net.units {
-            match role_of(&walls, u.walls, u.volume, u.gid) {
-                Ok((r, a)) => {
-                    role.push(r);
-                    air_wall.push(a);
-                }
-                Err(e) => {
-                    if u.gid < bad {
-                        bad = u.gid;
-                        first_err = Some(e);
-                    }
-                    role.push(Role::Closed);
-                    air_wall.push(false);
-                }
-            }
-        }
-        let worst = comm.min_u64(bad);
-        if worst != u64::MAX {
-            // The rank that holds the unit has the message; every rank reports the same unit.
-            return Err(first_err.filter(|_| worst == bad).unwrap_or(FlowError::ReservoirsMeet { unit: worst, water: "?", air: "?" }));
-        }
-        let law: Vec<Option<PcS>> =
-            net.units.iter().zip(&role).map(|(u, r)| if *r == Role::Closed { None } else { PcS::new(u.volume, u.n, surface_tension) }).collect();
         let pc0 = f.initial_pc;
         let mut st = UnitState { pressure: vec![0.0; n], saturation: vec![0.0; n], water: vec![0.0; n], phase: vec![UnitPhase::Saturated; n] };
         let mut lowest = f64::INFINITY;
@@ -313,7 +286,44 @@ impl TwoPhase {
         if e[0] == 0 {
             return Err(FlowError::NoAirEntry { initial_pc: pc0, lowest: lo[0] });
         }
-        Ok(Self { net, state: st, law, role, air_wall, p_air, gamma: surface_tension, walls })
+        tp.state = st;
+        Ok(tp)
+    }
+
+    /// The roles and laws of the units of `net` under the wall conditions `walls`, with an empty
+    /// state (the caller sets it). Collective (a unit touching both reservoirs is reported by
+    /// every rank).
+    pub fn on_network(net: FlowNetwork, walls: [WallFlow; 6], surface_tension: f64, comm: &Comm) -> Result<Self, FlowError> {
+        let p_air = walls.iter().find_map(|w| w.air_pressure()).unwrap_or(0.0);
+        let n = net.units.len();
+        let mut role = Vec::with_capacity(n);
+        let mut air_wall = Vec::with_capacity(n);
+        let mut bad = u64::MAX;
+        let mut first_err = None;
+        for u in &net.units {
+            match role_of(&walls, u.walls, u.volume, u.gid) {
+                Ok((r, a)) => {
+                    role.push(r);
+                    air_wall.push(a);
+                }
+                Err(e) => {
+                    if u.gid < bad {
+                        bad = u.gid;
+                        first_err = Some(e);
+                    }
+                    role.push(Role::Closed);
+                    air_wall.push(false);
+                }
+            }
+        }
+        let worst = comm.min_u64(bad);
+        if worst != u64::MAX {
+            // The rank that holds the unit has the message; every rank reports the same unit.
+            return Err(first_err.filter(|_| worst == bad).unwrap_or(FlowError::ReservoirsMeet { unit: worst, water: "?", air: "?" }));
+        }
+        let law: Vec<Option<PcS>> =
+            net.units.iter().zip(&role).map(|(u, r)| if *r == Role::Closed { None } else { PcS::new(u.volume, u.n, surface_tension) }).collect();
+        Ok(Self { net, state: UnitState::default(), law, role, air_wall, p_air, gamma: surface_tension, walls })
     }
 
     /// Water in the owned units, summed exactly over ranks [m^3] (collective).

@@ -59,8 +59,7 @@ pub enum PointKind {
 }
 
 /// The 12 box edges as pairs of walls.
-pub const EDGES: [(u8, u8); 12] =
-    [(0, 2), (0, 3), (1, 2), (1, 3), (0, 4), (0, 5), (1, 4), (1, 5), (2, 4), (2, 5), (3, 4), (3, 5)];
+pub const EDGES: [(u8, u8); 12] = [(0, 2), (0, 3), (1, 2), (1, 3), (0, 4), (0, 5), (1, 4), (1, 5), (2, 4), (2, 5), (3, 4), (3, 5)];
 
 impl IdSpace {
     pub fn corner(&self, k: u8) -> u64 {
@@ -158,7 +157,14 @@ pub struct GrainPoint {
 /// x_max, ..., z_max \[m\]); corners only where `keep_corner` says so.
 /// `min_gap[w]` is the smallest gap between a grain surface and wall w over the whole packing \[m\]
 /// (see [`min_wall_gaps`]).
-pub fn point_set(grains: &[GrainPoint], walls: &WallPlanes, min_gap: &[f64; 6], ids: IdSpace, gap_fraction: f64, keep_corner: impl Fn(&[f64; 3]) -> bool) -> PointSet {
+pub fn point_set(
+    grains: &[GrainPoint],
+    walls: &WallPlanes,
+    min_gap: &[f64; 6],
+    ids: IdSpace,
+    gap_fraction: f64,
+    keep_corner: impl Fn(&[f64; 3]) -> bool,
+) -> PointSet {
     let mut pts: Vec<(u64, [f64; 3], f64, f64)> = Vec::with_capacity(grains.len() * 2 + 8);
     for k in 0..8u8 {
         let c = ids.place(ids.corner(k), [0.0; 3], walls);
@@ -206,7 +212,7 @@ pub fn min_wall_gaps(grains: &[GrainPoint], walls: &WallPlanes) -> [f64; 6] {
 }
 
 /// Geometry of one cell, in the canonical vertex order (ascending global id).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct CellRec {
     /// Vertex global ids, ascending.
     pub key: [u64; 4],

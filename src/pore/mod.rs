@@ -541,13 +541,8 @@ impl PoreState {
         let ps = &self.points;
         let hidden = (0..ps.gid.len() as u32).filter(|&i| ps.radius[i as usize] > 0.0 && !self.tri.is_vertex(i)).count();
         let local_cells = self.tri.finite_cells().count();
-        let mut sums = [
-            ps.gid.len() as u64,
-            ps.radius.iter().filter(|&&r| r == 0.0).count() as u64,
-            hidden as u64,
-            local_cells as u64,
-            self.owned_cells.len() as u64,
-        ];
+        let mut sums =
+            [ps.gid.len() as u64, ps.radius.iter().filter(|&&r| r == 0.0).count() as u64, hidden as u64, local_cells as u64, self.owned_cells.len() as u64];
         comm.sum_u64_in_place(&mut sums);
         let mut times = [triangulation_s, geometry_s];
         comm.max_in_place(&mut times);
@@ -632,7 +627,8 @@ impl PoreState {
         }
         let mut moved = self.tri.clone();
         moved.update_points(&pos, &weight)?;
-        let st = moved.staleness(self.settings.regularity_tolerance);
+        let owned_handles: rustc_hash::FxHashSet<u32> = self.cells[self.owned_cells.clone()].iter().map(|c| c.handle).collect();
+        let st = moved.staleness_where(self.settings.regularity_tolerance, |h| owned_handles.contains(&h));
         self.last_staleness = st;
         let mut bad = [st.inverted as u64, st.beyond_tolerance as u64, st.non_regular as u64];
         comm.sum_u64_in_place(&mut bad);

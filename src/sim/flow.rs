@@ -38,6 +38,9 @@ pub struct FlowStage {
     /// Saturation at the last pass and the time of the last change above the steady rate.
     sw_last: f64,
     pub csv: Option<std::path::PathBuf>,
+    /// Whether the units were rebuilt since the run file's assembly was written (the per-unit
+    /// snapshots then stop: their rows are that assembly's units).
+    pub units_rebuilt: bool,
     /// Largest difference of the water in the cells against the water in the units, relative to
     /// the void volume, over the run's passes (docs/method.md §9.7).
     water_in_cells_max: f64,
@@ -77,7 +80,13 @@ fn restore(d: &mut DynamicFlow, b: &crate::io::checkpoint::FlowBlock, comm: &Com
     d.book.initial = sc("initial_water")?;
     d.book.max_error = sc("max_error")?;
     let names = ["out_x_min", "out_x_max", "out_y_min", "out_y_max", "out_z_min", "out_z_max"];
-    let get = |n: &str| if comm.is_root() { b.sum(n).unwrap_or_default() } else { crate::par::ExactSum::new() };
+    let get = |n: &str| {
+        if comm.is_root() {
+            b.sum(n).unwrap_or_default()
+        } else {
+            crate::par::ExactSum::new()
+        }
+    };
     for (k, n) in names.iter().enumerate() {
         d.book.out[k] = get(n);
     }
@@ -104,9 +113,8 @@ impl FlowStage {
         let ps = sim.case.pores.clone().expect("a flow model needs [pores] (validated)");
         let f = sim.case.flow.clone().expect("a flow stage has [flow]");
         let g = &sim.grains;
-        let owned: Vec<crate::pore::cells::GrainPoint> = (0..g.owned)
-            .map(|i| crate::pore::cells::GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] })
-            .collect();
+        let owned: Vec<crate::pore::cells::GrainPoint> =
+            (0..g.owned).map(|i| crate::pore::cells::GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] }).collect();
         let slabs = sim.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(sim.case.dem.slab_axis.index()));
         let pores = super::with_halo_hint(&ps, |ps| PoreState::build(&owned, &sim.walls.position, &slabs, ps, comm))?;
         io.file.write_pores(&pores.assembly, ps.write_mesh, comm)?;
@@ -133,6 +141,7 @@ impl FlowStage {
             mean_radius,
             sw_last: f64::NAN,
             csv: None,
+            units_rebuilt: false,
             water_in_cells_max: 0.0,
         };
         if let Some(b) = sim.restarted.as_ref().and_then(|r| r.flow.as_ref()) {
@@ -229,8 +238,70 @@ impl FlowStage {
         }
     }
 
+    /// The coupled step's flow (docs/method.md §10.3): dynamic steps with the sources `src` (rates
+    /// per local unit) until the flow's clock reaches `until` \[s\], each as long as its step control
+    /// allows and none beyond `until`; the water balance is verified after each (collective).
+    pub fn integrate_to(&mut self, sim: &Simulation, src: &Sources, until: f64, comm: &Comm) -> Result<u32, SimError> {
+        let t0 = Instant::now();
+        let Model::Dynamic(d) = &mut self.model else { unreachable!("the coupled step runs the dynamic model (validated)") };
+        let mut steps = 0u32;
+        while d.time < until - 1e-12 * until.abs().max(1e-30) {
+            // The last steps split what is left evenly rather than leave a sliver of time.
+            let rest = until - d.time;
+            d.dt = if d.dt >= 0.999 * rest {
+                rest
+            } else if d.dt > 0.5 * rest {
+                0.5 * rest
+            } else {
+                d.dt.max(d.settings.min_time_step.min(rest))
+            };
+            let rep = d.step(src, comm)?;
+            d.verify_balance(comm).map_err(|e| SimError::Conservation { step: sim.step, what: e.to_string() })?;
+            self.dt_range = (self.dt_range.0.min(rep.dt), self.dt_range.1.max(rep.dt), self.dt_range.2 + rep.dt);
+            self.last = rep;
+            steps += 1;
+        }
+        // The clock lands on the interval's end (the last step was cut to it).
+        d.time = until;
+        self.step_seconds += t0.elapsed().as_secs_f64();
+        self.track_saturation_range(comm);
+        Ok(steps)
+    }
+
+    /// The dynamic model's step cap (`flow.dynamic.max_steps`).
+    pub fn settings_max_steps(&self) -> u64 {
+        self.settings.dynamic.max_steps
+    }
+
+    /// The dynamic model (the coupled step runs no other).
+    pub fn dynamic(&self) -> &DynamicFlow {
+        match &self.model {
+            Model::Dynamic(d) => d,
+            Model::QuasiStatic { .. } => {
+                unreachable!("the coupled step runs the dynamic model (validated)")
+            }
+        }
+    }
+
+    /// The dynamic model, mutable.
+    pub fn dynamic_mut(&mut self) -> &mut DynamicFlow {
+        match &mut self.model {
+            Model::Dynamic(d) => d,
+            Model::QuasiStatic { .. } => {
+                unreachable!("the coupled step runs the dynamic model (validated)")
+            }
+        }
+    }
+
+    /// The water in the cells against the water in the units, recorded (collective).
+    pub fn check_cells(&mut self, step: u64, comm: &Comm) -> Result<(), SimError> {
+        let cells = check_water_in_cells(&self.pores, self.tp(), step, comm)?;
+        self.water_in_cells_max = self.water_in_cells_max.max(cells);
+        Ok(())
+    }
+
     /// Whether a signal asked any rank to stop (collective).
-    fn stop_asked(io: &RunIo, comm: &Comm) -> bool {
+    pub(super) fn stop_asked(io: &RunIo, comm: &Comm) -> bool {
         let mine = io.stop.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
         comm.max_u64(mine as u64) == 1
     }
@@ -295,7 +366,9 @@ impl FlowStage {
 
     /// One row of the flow time series (collective).
     pub fn write_row(&self, sim: &Simulation, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
-        let Model::Dynamic(d) = &self.model else { return Ok(()) };
+        let Model::Dynamic(d) = &self.model else {
+            return Ok(());
+        };
         let f = self.figures(comm);
         let out = d.book.out_total(comm);
         let [removed, added, absorbed] = d.book.other_totals(comm);
@@ -325,6 +398,10 @@ impl FlowStage {
 
     /// The per-unit pressure, saturation and phase of the owned units to the run file (collective).
     pub fn write_snapshot(&self, sim: &Simulation, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
+        if self.units_rebuilt {
+            // The units were rebuilt: the per-unit datasets keep the first assembly's rows.
+            return Ok(());
+        }
         let tp = self.tp();
         let a = &self.pores.assembly;
         let n = tp.net.n_owned();
@@ -347,14 +424,21 @@ impl FlowStage {
     /// The pc-S curve of the quasi-static drainage: `/flow_curve` in the run file and a CSV beside
     /// it (collective).
     fn write_curve(&mut self, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
-        let Model::QuasiStatic { result: Some(r), .. } = &self.model else { return Ok(()) };
+        let Model::QuasiStatic { result: Some(r), .. } = &self.model else {
+            return Ok(());
+        };
         let mut n = [r.curve.len() as f64];
         comm.max_in_place(&mut n);
         let mut flat: Vec<f64> = r.curve.iter().flat_map(|p| [p.pc, p.saturation, p.invaded as f64]).collect();
         comm.broadcast_f64(&mut flat);
         let scale = self.mean_radius / self.tp().gamma;
         for p in flat.chunks_exact(3) {
-            let row = [("pc", Cell::F64(p[0])), ("saturation", Cell::F64(p[1])), ("pc_dimensionless", Cell::F64(p[0] * scale)), ("invaded_units", Cell::U64(p[2] as u64))];
+            let row = [
+                ("pc", Cell::F64(p[0])),
+                ("saturation", Cell::F64(p[1])),
+                ("pc_dimensionless", Cell::F64(p[0] * scale)),
+                ("invaded_units", Cell::U64(p[2] as u64)),
+            ];
             io.file.append_row("flow_curve", &row, comm)?;
         }
         let csv = io.out.join(format!("{}-pc-s.csv", io.file.path().file_stem().and_then(|s| s.to_str()).unwrap_or("run")));
@@ -373,11 +457,14 @@ impl FlowStage {
     pub fn summary(&self, s: &mut Summary, comm: &Comm) {
         let f = self.figures(comm);
         let a = &self.pores.assembly;
-        s.set("flow_model", match self.settings.model {
-            FlowModel::Dynamic => "dynamic",
-            FlowModel::QuasiStatic => "quasi_static",
-            FlowModel::Saturated => "saturated",
-        });
+        s.set(
+            "flow_model",
+            match self.settings.model {
+                FlowModel::Dynamic => "dynamic",
+                FlowModel::QuasiStatic => "quasi_static",
+                FlowModel::Saturated => "saturated",
+            },
+        );
         s.set("pore_units", a.total_units);
         s.set("throats", a.total_throats);
         s.set("final_saturation", f.saturation);

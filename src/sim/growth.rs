@@ -15,6 +15,7 @@ use crate::io::h5::Cell;
 use crate::io::summary::Summary;
 use crate::par::{Comm, ExactSum};
 use crate::swell::{self, FirstOrder, GrowthLaw, SwellingFigures};
+use rustc_hash::FxHashMap;
 
 /// The group of the swelling time series in the run file.
 pub const SERIES: &str = "swelling_series";
@@ -34,6 +35,10 @@ pub struct GrowthStage {
     absorbed: ExactSum,
     /// Bed height at the start of the run \[m\].
     pub bed_height_initial: f64,
+    /// With `wetting = "pores"`: per grain id, [f_w, wetted area [m^2], radius at the start of the
+    /// coupled interval \[m\]], for this rank's grains and its neighbours' (set by the coupled step
+    /// at the start of each interval; a grain may change rank within it).
+    pub per_grain: FxHashMap<u64, [f64; 3]>,
 }
 
 impl GrowthStage {
@@ -59,22 +64,32 @@ impl GrowthStage {
             wetting: sw.wetting,
             absorbed: ExactSum::new(),
             bed_height_initial: bed_height(sim, comm),
+            per_grain: FxHashMap::default(),
         })
     }
 
-    /// Wetted fraction f_w of owned grain `i` [-].
-    fn wetted_fraction(&self, _i: usize) -> f64 {
+    /// Wetted fraction f_w of grain `id` [-] (0 for a grain the coupled step has no figure of: it
+    /// is in no pore unit).
+    fn wetted_fraction(&self, id: u64) -> f64 {
         match self.wetting {
             Wetting::Submerged => 1.0,
+            Wetting::Pores => self.per_grain.get(&id).map_or(0.0, |v| v[0]),
         }
     }
 
     /// Grows every owned grain over the coming step `sim.params.dt`.
     pub fn run(&mut self, sim: &mut Simulation) {
-        let dt = sim.params.dt;
+        self.grow_over(sim, sim.params.dt);
+    }
+
+    /// Grows every owned grain over `dt` \[s\] at its wetted fraction.
+    pub fn grow_over(&mut self, sim: &mut Simulation, dt: f64) {
+        if self.law.k0 == 0.0 {
+            return;
+        }
         for i in 0..sim.grains.owned {
             let r0 = sim.grains.radius[i];
-            let r1 = self.law.grow(r0, self.wetted_fraction(i), dt);
+            let r1 = self.law.grow(r0, self.wetted_fraction(sim.grains.id[i]), dt);
             if r1 != r0 {
                 let g = &mut sim.grains;
                 let (m0, i0) = (g.mass[i], g.inertia[i]);
@@ -90,7 +105,7 @@ impl GrowthStage {
     /// The swelling figures over all ranks (collective).
     pub fn figures(&self, sim: &Simulation, comm: &Comm) -> SwellingFigures {
         let g = &sim.grains;
-        let mut sums = swell::local_sums(&g.radius[..g.owned], |i| self.wetted_fraction(i), &self.law, self.r_dry);
+        let mut sums = swell::local_sums(&g.radius[..g.owned], |i| self.wetted_fraction(g.id[i]), &self.law, self.r_dry);
         comm.sum_exact(&mut sums);
         swell::figures(&sums, self.r_dry)
     }
@@ -130,7 +145,10 @@ impl GrowthStage {
         s.set("absorbed_water_m3", self.absorbed_water(comm));
         s.set(
             "swelling",
-            serde_json::json!({"k0_per_s": self.law.k0, "max_radius_m": self.law.r_max, "dry_radius_m": self.r_dry, "wetting": "submerged"}),
+            serde_json::json!({"k0_per_s": self.law.k0, "max_radius_m": self.law.r_max, "dry_radius_m": self.r_dry, "wetting": match self.wetting {
+                Wetting::Submerged => "submerged",
+                Wetting::Pores => "pores",
+            }}),
         );
     }
 }

@@ -8,6 +8,7 @@
 //! one [`Timers`] table. A rigid scene has no DEM stage; a DEM-only scene has no pore or flow
 //! stage. Every decision is taken from globally reduced values, so all ranks take the same one.
 
+mod coupled;
 mod flow;
 mod growth;
 mod measure;
@@ -15,8 +16,8 @@ mod phase;
 pub mod preflight;
 mod stages;
 mod summary;
-pub mod timescales;
 mod timers;
+pub mod timescales;
 
 pub use measure::{balance, measure, Balance, Measurement, SeriesRow};
 pub use phase::{Phase, ProtocolStage};
@@ -395,6 +396,11 @@ impl Simulation {
         }
     }
 
+    /// Whether the grains swell from the pore water: the coupled step of Fig. 2.
+    fn coupled(&self) -> bool {
+        self.case.swelling.as_ref().is_some_and(|s| s.wetting == crate::case::Wetting::Pores)
+    }
+
     /// Whether the case runs a two-phase flow model (in the loop, on a rigid packing).
     fn two_phase(&self) -> bool {
         self.case.flow.as_ref().is_some_and(|f| f.model != crate::case::FlowModel::Saturated)
@@ -414,6 +420,9 @@ impl Simulation {
         }
         if self.case.run.max_steps > 0 {
             step.push(StageId::Dem);
+        }
+        if self.coupled() {
+            step.push(StageId::Geometry);
         }
         if self.two_phase() {
             step.push(StageId::Flow);
@@ -443,6 +452,8 @@ impl Simulation {
         if let Some(sw) = &self.case.swelling {
             p.push(match sw.wetting {
                 crate::case::Wetting::Submerged => format!("swelling (submerged: f_w = 1, unlimited water; k0 = {} 1/s)", sw.k0),
+                crate::case::Wetting::Pores if sw.k0 == 0.0 => "no swelling (k0 = 0: the grains keep their size; no growth or absorption work)".to_string(),
+                crate::case::Wetting::Pores => format!("swelling from the pore water (f_w from the wet units; k0 = {} 1/s)", sw.k0),
             });
         }
         if self.case.pores.is_some() {
@@ -501,6 +512,7 @@ impl Simulation {
             dem: DemStage::new(self, comm)?,
             growth: None,
             flow: None,
+            coupled: None,
             output: OutputStage::new(self),
             progress: ProgressStage::new(self),
             checkpoint: CheckpointStage::new(self),
@@ -529,6 +541,14 @@ impl Simulation {
             }
             st.flow = Some(f);
         }
+        if self.coupled() {
+            st.coupled = Some(coupled::CoupledStage::new(self)?);
+            st.output.coupled = true;
+            if self.restarted.is_none() {
+                let (c, g, f) = (st.coupled.as_ref().expect("set"), st.growth.as_ref().expect("a coupled scene grows"), st.flow.as_ref().expect("and flows"));
+                c.write_row(self, g, f, io, comm)?;
+            }
+        }
         let migrations_at_start = self.pipeline.counters.migrations_in;
         let end = self.run_loop(&mut st, io, comm, progress)?;
         let converged = match end {
@@ -541,6 +561,9 @@ impl Simulation {
         st.output.finish(self, st.flow.as_ref(), end, io, comm)?;
         if let (Some(g), false) = (&st.growth, end == EndReason::Interrupted || st.output.series_due(self.step)) {
             g.write_row(self, io, comm)?;
+            if let (Some(c), Some(f)) = (&st.coupled, &st.flow) {
+                c.write_row(self, g, f, io, comm)?;
+            }
         }
         self.finish(&st, io, start_step, converged, end, migrations_at_start, comm)
     }
@@ -554,6 +577,37 @@ impl Simulation {
             let mut ctx = StepCtx::default();
             for &stage in &plan {
                 let t = Instant::now();
+                if let Some(c) = st.coupled.as_mut() {
+                    // The coupled interval's stages time themselves (the DEM steps and the growth
+                    // inside them apart).
+                    let (g, f) = (st.growth.as_mut().expect("a coupled scene grows"), st.flow.as_mut().expect("and flows"));
+                    let end = match stage {
+                        StageId::Growth => {
+                            if flow::FlowStage::stop_asked(io, comm) {
+                                ctx.end = Some(EndReason::Interrupted);
+                                break;
+                            }
+                            c.begin(self, g, f, comm)?;
+                            Some(None)
+                        }
+                        StageId::Dem => c.move_grains(self, g, &mut st.dem, comm).map(|_| Some(None))?,
+                        StageId::Geometry => {
+                            // A rigid scene has no DEM stage: its grains grow in place here.
+                            if !c.moves() {
+                                c.move_grains(self, g, &mut st.dem, comm)?;
+                            }
+                            c.geometry(self, g, f, comm).map(|_| Some(None))?
+                        }
+                        StageId::Flow => Some(c.flow(self, f, comm)?),
+                        _ => None,
+                    };
+                    if let Some(end) = end {
+                        if end.is_some() {
+                            ctx.end = end;
+                        }
+                        continue;
+                    }
+                }
                 let end = match stage {
                     StageId::Dem => st.dem.run(self, measure, io, comm)?,
                     StageId::Growth => {
@@ -565,6 +619,9 @@ impl Simulation {
                         st.output.run(self, st.flow.as_ref(), st.protocol.due(self.step), &mut ctx, io, comm)?;
                         if let (Some(g), true) = (&st.growth, ctx.series_due) {
                             g.write_row(self, io, comm)?;
+                            if let (Some(c), Some(f)) = (&st.coupled, &st.flow) {
+                                c.write_row(self, g, f, io, comm)?;
+                            }
                         }
                         None
                     }
@@ -577,7 +634,12 @@ impl Simulation {
                         st.protocol.run(self, ctx.row.as_ref());
                         None
                     }
-                    StageId::PoreAssembly | StageId::SaturatedFlow => unreachable!("end-of-run stages"),
+                    StageId::PoreAssembly | StageId::SaturatedFlow => {
+                        unreachable!("end-of-run stages")
+                    }
+                    StageId::Geometry | StageId::Retriangulation => {
+                        unreachable!("stages of the coupled step")
+                    }
                 };
                 self.timers.add(stage, t.elapsed().as_secs_f64());
                 if let Some(end) = end {
@@ -594,7 +656,16 @@ impl Simulation {
     /// The end of the run: final packing, the end-of-run stages (pore-unit assembly, saturated
     /// flow), `summary.json`.
     #[allow(clippy::too_many_arguments)]
-    fn finish(&mut self, st: &Stages, io: &mut RunIo, start_step: u64, converged: bool, end: EndReason, migrations_at_start: u64, comm: &Comm) -> Result<RunResult, SimError> {
+    fn finish(
+        &mut self,
+        st: &Stages,
+        io: &mut RunIo,
+        start_step: u64,
+        converged: bool,
+        end: EndReason,
+        migrations_at_start: u64,
+        comm: &Comm,
+    ) -> Result<RunResult, SimError> {
         let oc = self.case.output.clone();
         let h5_path = io.file.path().to_path_buf();
         let mut files = vec![h5_path.clone(), crate::io::xdmf::sidecar_path(&h5_path)];
@@ -616,6 +687,9 @@ impl Simulation {
         if let Some(fl) = &st.flow {
             summary::pore_summary(&mut extra, &fl.pores.assembly, 0.0, comm);
             fl.summary(&mut extra, comm);
+            if let Some(c) = &st.coupled {
+                c.summary(fl, &mut extra, comm);
+            }
             if let Some(c) = &fl.csv {
                 files.push(c.clone());
             }
@@ -651,7 +725,9 @@ impl Simulation {
     /// measurement of the final packing, whose porosity the assembly's is checked against.
     fn end_stages(&mut self, io: &mut RunIo, s: &mut crate::io::summary::Summary, last: &SeriesRow, comm: &Comm) -> Result<(), SimError> {
         let plan = self.plan().end;
-        let (Some(ps), true) = (self.case.pores.clone(), plan.contains(&StageId::PoreAssembly)) else { return Ok(()) };
+        let (Some(ps), true) = (self.case.pores.clone(), plan.contains(&StageId::PoreAssembly)) else {
+            return Ok(());
+        };
         let t = Instant::now();
         let a = self.build_pores(&ps, comm)?;
         self.check_porosity(&a, last)?;
@@ -659,7 +735,9 @@ impl Simulation {
         io.file.write_pores(&a, ps.write_mesh, comm)?;
         self.timers.add(StageId::PoreAssembly, t.elapsed().as_secs_f64());
         summary::pore_summary(s, &a, build_s, comm);
-        let Some(fs) = self.case.flow.clone().filter(|_| plan.contains(&StageId::SaturatedFlow)) else { return Ok(()) };
+        let Some(fs) = self.case.flow.clone().filter(|_| plan.contains(&StageId::SaturatedFlow)) else {
+            return Ok(());
+        };
         let t = Instant::now();
         let g = &self.grains;
         let surface = comm.sum((0..g.owned).map(|i| 4.0 * std::f64::consts::PI * g.radius[i] * g.radius[i]).sum());
@@ -702,9 +780,8 @@ impl Simulation {
     /// The pore-unit assembly of the current packing (collective).
     pub fn build_pores(&self, ps: &crate::case::PoresSection, comm: &Comm) -> Result<crate::pore::Assembly, SimError> {
         let g = &self.grains;
-        let owned: Vec<crate::pore::cells::GrainPoint> = (0..g.owned)
-            .map(|i| crate::pore::cells::GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] })
-            .collect();
+        let owned: Vec<crate::pore::cells::GrainPoint> =
+            (0..g.owned).map(|i| crate::pore::cells::GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] }).collect();
         let slabs = self.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(self.case.dem.slab_axis.index()));
         with_halo_hint(ps, |ps| crate::pore::build(&owned, &self.walls.position, &slabs, ps, comm))
     }
@@ -748,6 +825,7 @@ pub struct Stages {
     dem: DemStage,
     growth: Option<growth::GrowthStage>,
     flow: Option<flow::FlowStage>,
+    coupled: Option<coupled::CoupledStage>,
     output: OutputStage,
     progress: ProgressStage,
     checkpoint: CheckpointStage,

@@ -45,6 +45,20 @@ impl DemStage {
     /// needs. Ends the run (after a checkpoint) when a signal asked for it.
     pub fn run(&mut self, sim: &mut Simulation, record: bool, io: &mut RunIo, comm: &Comm) -> Result<Option<EndReason>, SimError> {
         let stop_asked = io.stop.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
+        if self.step_inner(sim, record, stop_asked, comm)? {
+            sim.write_checkpoint(&io.checkpoint, &io.file, None, comm)?;
+            return Ok(Some(EndReason::Interrupted));
+        }
+        Ok(None)
+    }
+
+    /// One step inside a coupled interval (a stop request is taken at the interval's start).
+    pub fn step(&mut self, sim: &mut Simulation, record: bool, comm: &Comm) -> Result<(), SimError> {
+        self.step_inner(sim, record, false, comm).map(|_| ())
+    }
+
+    /// One step; whether a stop was asked for on any rank (then nothing else is checked).
+    fn step_inner(&mut self, sim: &mut Simulation, record: bool, stop_asked: bool, comm: &Comm) -> Result<bool, SimError> {
         sim.pipeline.record_per_grain = record;
         let step = sim.step;
         let rep = sim
@@ -53,8 +67,7 @@ impl DemStage {
             .map_err(|source| SimError::DemStep { step, source })?;
         sim.time += sim.params.dt;
         if rep.stop {
-            sim.write_checkpoint(&io.checkpoint, &io.file, None, comm)?;
-            return Ok(Some(EndReason::Interrupted));
+            return Ok(true);
         }
         if self.fault_step == Some(sim.step) {
             return Err(SimError::InjectedFault { rank: comm.rank(), step: sim.step });
@@ -62,7 +75,7 @@ impl DemStage {
         if let Some(m) = self.monitor.as_mut() {
             m.check(sim, comm)?;
         }
-        Ok(None)
+        Ok(false)
     }
 
     /// The monitor's figures for `summary.json`.
@@ -75,6 +88,10 @@ impl DemStage {
 /// `output.snapshot_every` steps. It also takes the measurement of any step another stage needs.
 pub struct OutputStage {
     every: u64,
+    /// A coupled scene advances several steps per pass: a row is due at the first pass past each
+    /// multiple of `every` (and counts as written at the step it was).
+    pub coupled: bool,
+    row_step: u64,
     snapshot_every: u64,
     flow_snapshot_every: u64,
     /// Whether the run steps the grains (its DEM rows and snapshots follow the steps).
@@ -91,6 +108,8 @@ impl OutputStage {
             snapshot_every: o.snapshot_every,
             flow_snapshot_every: o.flow_snapshot_every,
             dem: sim.case.run.max_steps > 0,
+            coupled: false,
+            row_step: sim.step,
             last: SeriesRow::default(),
         }
     }
@@ -103,7 +122,11 @@ impl OutputStage {
 
     /// Whether `step` writes a time-series row.
     pub fn series_due(&self, step: u64) -> bool {
-        step % self.every == 0
+        if self.coupled {
+            step == self.row_step || step / self.every > self.row_step / self.every
+        } else {
+            step % self.every == 0
+        }
     }
 
     /// The initial state: its measurement, row and snapshot.
@@ -115,8 +138,19 @@ impl OutputStage {
     }
 
     /// Measures the step if `measure_due` or a row is due, and writes what is due.
-    pub fn run(&mut self, sim: &Simulation, flow: Option<&FlowStage>, measure_due: bool, ctx: &mut StepCtx, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
+    pub fn run(
+        &mut self,
+        sim: &Simulation,
+        flow: Option<&FlowStage>,
+        measure_due: bool,
+        ctx: &mut StepCtx,
+        io: &mut RunIo,
+        comm: &Comm,
+    ) -> Result<(), SimError> {
         ctx.series_due = self.series_due(sim.step);
+        if ctx.series_due {
+            self.row_step = sim.step;
+        }
         if let Some(f) = flow {
             if ctx.series_due {
                 f.write_row(sim, io, comm)?;

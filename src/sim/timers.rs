@@ -10,6 +10,12 @@ pub enum StageId {
     Dem,
     /// Growth of the grains over the coming DEM step (stage 4 of Fig. 2, Eq. 12).
     Growth,
+    /// The update of the cell, unit and throat geometry for the moved and grown grains, with the
+    /// water the grains take from the cells (stage 2 of a coupled step).
+    Geometry,
+    /// A new triangulation and pore units when the kept one stops being regular, with the remap of
+    /// the water onto them.
+    Retriangulation,
     /// One step of the two-phase flow on the pore units (stage 3; the pore-unit assembly is built
     /// when the run starts), or the whole quasi-static drainage.
     Flow,
@@ -29,9 +35,11 @@ pub enum StageId {
 
 impl StageId {
     /// Every stage, in loop order.
-    pub const ALL: [StageId; 9] = [
+    pub const ALL: [StageId; 11] = [
         StageId::Growth,
         StageId::Dem,
+        StageId::Geometry,
+        StageId::Retriangulation,
         StageId::Flow,
         StageId::PoreAssembly,
         StageId::SaturatedFlow,
@@ -47,6 +55,8 @@ impl StageId {
             StageId::Dem => "dem",
             StageId::Growth => "growth",
             StageId::Flow => "flow",
+            StageId::Geometry => "geometry",
+            StageId::Retriangulation => "retriangulation",
             StageId::PoreAssembly => "pore_assembly",
             StageId::SaturatedFlow => "saturated_flow",
             StageId::Output => "output",

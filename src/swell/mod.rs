@@ -14,6 +14,7 @@
 //! Water: the bead keeps its density (the swollen bead is the dry bead plus water of the same
 //! density), so the water it takes in a step is its volume increase 4/3 pi (R1^3 - R0^3) [m^3].
 
+pub mod coupling;
 pub mod timescales;
 
 use crate::par::ExactSum;

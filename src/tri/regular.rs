@@ -613,6 +613,12 @@ impl Triangulation {
     /// grain with its projection are exactly coplanar by construction); its cells still tile the
     /// hull, so it is harmless to keep.
     pub fn staleness(&self, tolerance: f64) -> Staleness {
+        self.staleness_where(tolerance, |_| true)
+    }
+
+    /// [`Self::staleness`] over the cells `of(handle)` selects and the facets they have (a rank
+    /// asks about the cells it owns, so that the decision does not depend on its halo's edge).
+    pub fn staleness_where(&self, tolerance: f64, of: impl Fn(u32) -> bool) -> Staleness {
         let mut out = Staleness::default();
         for c in 0..self.cells.len() as u32 {
             if !self.alive[c as usize] {
@@ -622,13 +628,16 @@ impl Triangulation {
             if v.contains(&INF) {
                 continue;
             }
-            if self.orient(&v) <= 0 {
+            if of(c) && self.orient(&v) <= 0 {
                 out.inverted += 1;
             }
             for i in 0..4 {
                 let n = self.nbr[c as usize][i];
                 // Each facet between two finite cells once.
                 if n == NONE || !self.alive[n as usize] || self.cells[n as usize].contains(&INF) || n < c {
+                    continue;
+                }
+                if !of(c) && !of(n) {
                     continue;
                 }
                 if self.facet_regular(c, i) {

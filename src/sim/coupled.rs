@@ -1,0 +1,607 @@
+//! The coupled step of the paper's Fig. 2 for grains that swell from the pore water
+//! (`swelling.wetting = "pores"`; docs/method.md §10.2-§10.4). One pass of the time loop is one
+//! coupled interval of length dt_c, run as the plan's stages, each with its own timer:
+//!
+//! 1. **growth** (start of the interval): the wetted fraction f_w of every grain from the wet
+//!    units around it (its surface R^2 Omega in cells of units that hold water over its surface in
+//!    all units), and the interval: dt_c = n dt_DEM with n = floor(min(dt_flow, dt_rates) / dt_DEM)
+//!    in [1, `swelling.max_dem_substeps`], where dt_flow is the flow's own next step (its accuracy
+//!    control) and dt_rates keeps the saturation change that the last interval's sources would cause
+//!    within `flow.dynamic.max_saturation_change`; a rigid scene takes dt_c = min(dt_flow, dt_rates);
+//! 2. **dem**: n DEM steps, each after growing the grains by Eq. 12 at their f_w (integrated
+//!    exactly; a rigid scene grows them in place over dt_c);
+//! 3. **geometry**: the water each grain took, its volume increase, is split over the wet cells
+//!    around it in proportion to its surface there; the cell, unit and throat geometry is updated on
+//!    the kept triangulation, or, when that is no longer regular for the moved and grown grains, the
+//!    triangulation and the units are rebuilt (**retriangulation**) and the water, the start volumes
+//!    and the sinks are remapped onto the new units ([`crate::swell::coupling::remap`]);
+//! 4. **flow**: IMPES steps over dt_c with the sources dV/dt = (V_new - V_start) / dt_c and
+//!    A = (water taken) / dt_c per unit, then the units take their new geometry (pc(s) laws,
+//!    throats) with their water.
+//!
+//! Water: initial = in the pores + truncated + absorbed, to round-off (`water_balance_error`); the
+//! water the pores gave up equals the grains' volume increase to round-off
+//! (`grain_water_balance_error`).
+
+use super::flow::FlowStage;
+use super::growth::{bed_height, GrowthStage};
+use super::stages::DemStage;
+use super::{EndReason, RunIo, SimError, Simulation, StageId};
+use crate::dem::grains::sphere_volume;
+use crate::flow::{FlowNetwork, Role, Sources, UnitPhase, UnitState};
+use crate::io::h5::Cell;
+use crate::io::summary::Summary;
+use crate::par::{Comm, ExactSum};
+use crate::pore::cells::{CellRec, GrainPoint};
+use crate::pore::PoreState;
+use crate::swell::coupling::{self, load, GrainInCell, OldCell, RemapReport, LOAD_LEN};
+use rustc_hash::FxHashMap;
+use std::time::Instant;
+
+/// The group of the coupled time series in the run file.
+pub const SERIES: &str = "coupled_series";
+
+/// Water left in the pores, relative to the initial water, below which the run ends: the pore
+/// water is used up.
+const USED_UP: f64 = 1e-6;
+
+fn setup(e: impl std::fmt::Display) -> SimError {
+    SimError::Setup(e.to_string())
+}
+
+/// The coupled stage's state across intervals.
+pub struct CoupledStage {
+    /// The grains' surfaces in the cells of the owned units at the start of the interval, and each
+    /// such cell's unit (local index in the flow network).
+    surfaces: Vec<GrainInCell>,
+    cell_unit: Vec<usize>,
+    /// This interval: its length \[s\], its DEM steps, and the flow steps it took.
+    pub interval: f64,
+    pub substeps: u64,
+    pub flow_steps: u32,
+    /// The per-cell sinks of the interval [m^3] (cells of the owned units, in order).
+    cell_sink: Vec<f64>,
+    /// Intervals so far, rebuilds of the triangulation and what their remaps did.
+    pub intervals: u64,
+    pub retriangulations: u64,
+    pub remap: RemapReport,
+    /// The most water any remap moved through the grains' patches, relative to the pore water [-].
+    stale_reasons: Vec<String>,
+    /// Water the owned grains took in since the start [m^3] (their volume increase).
+    absorbed_by_grains: ExactSum,
+    /// The next interval's bound from the rates of the last one \[s\].
+    rate_bound: f64,
+    /// Whether the grains move (a DEM stage) and whether they grow.
+    dem: bool,
+    grows: bool,
+    max_substeps: u64,
+    /// Global wetted fraction of the grains' surface at the start of the interval [-].
+    pub wetted_area_fraction: f64,
+    /// Largest relative mismatch of pores' and grains' absorbed water seen [-].
+    pub grain_balance_max: f64,
+    /// Why the run ended, in words.
+    pub end_reason: Option<String>,
+    /// The sources and the new network of stage 3, for stage 4.
+    pending: Option<(Sources, FlowNetwork)>,
+}
+
+impl CoupledStage {
+    pub fn new(sim: &Simulation) -> Result<Self, SimError> {
+        let sw = sim.case.swelling.as_ref().expect("a coupled scene has [swelling]");
+        if sim.restarted.is_some() {
+            return Err(setup(
+                "restart of a coupled swelling run (swelling.wetting = \"pores\") is not available yet: the pore units of the \
+                 checkpoint cannot be rebuilt exactly (see docs/method.md §10.4); rerun from the start",
+            ));
+        }
+        Ok(Self {
+            surfaces: Vec::new(),
+            cell_unit: Vec::new(),
+            interval: 0.0,
+            substeps: 0,
+            flow_steps: 0,
+            cell_sink: Vec::new(),
+            intervals: 0,
+            retriangulations: 0,
+            remap: RemapReport::default(),
+            stale_reasons: Vec::new(),
+            absorbed_by_grains: ExactSum::new(),
+            rate_bound: f64::INFINITY,
+            dem: sim.case.run.max_steps > 0,
+            grows: sw.k0 > 0.0,
+            max_substeps: sw.max_dem_substeps,
+            wetted_area_fraction: f64::NAN,
+            grain_balance_max: 0.0,
+            end_reason: None,
+            pending: None,
+        })
+    }
+
+    /// Whether the grains move (the scene has a DEM stage).
+    pub fn moves(&self) -> bool {
+        self.dem
+    }
+
+    fn owned_ids(sim: &Simulation) -> FxHashMap<u64, usize> {
+        let g = &sim.grains;
+        (0..g.owned).map(|i| (g.id[i], i)).collect()
+    }
+
+    /// Stage 1: f_w of every grain from the wet units around it, and the interval (collective).
+    pub fn begin(&mut self, sim: &mut Simulation, growth: &mut GrowthStage, flow: &FlowStage, comm: &Comm) -> Result<(), SimError> {
+        let t = Instant::now();
+        let d = flow.dynamic();
+        let (net, tp) = (&d.tp.net, &d.tp);
+        let wet = |u: u64| net.local(u).is_some_and(|i| tp.role[i] == Role::Free && tp.state.phase[i] != UnitPhase::Drained);
+        let cells: Vec<(&CellRec, u64)> = flow.pores.cells_of_owned_units().collect();
+        self.cell_unit = cells.iter().map(|(_, u)| net.local(*u).expect("an owned unit is in the network")).collect();
+        let (surfaces, partials) = coupling::grain_surfaces(cells.iter().map(|(c, u)| (*c, wet(*u))));
+        self.surfaces = surfaces;
+        let owned = Self::owned_ids(sim);
+        let totals = coupling::sum_at_owners(&partials, &|id| owned.contains_key(&id), comm).map_err(setup)?;
+        let g = &sim.grains;
+        let mut own: Vec<(u64, [f64; 3])> = Vec::with_capacity(g.owned);
+        let mut area = [0.0, 0.0];
+        for i in 0..g.owned {
+            let t = totals.get(&g.id[i]).copied().unwrap_or([0.0; 2]);
+            let fw = if t[1] > 0.0 { (t[0] / t[1]).min(1.0) } else { 0.0 };
+            area[0] += t[0];
+            area[1] += t[1];
+            own.push((g.id[i], [fw, t[0], g.radius[i]]));
+        }
+        own.sort_unstable_by_key(|e| e.0);
+        comm.sum_in_place(&mut area);
+        self.wetted_area_fraction = if area[1] > 0.0 { area[0] / area[1] } else { 0.0 };
+        growth.per_grain = coupling::share_with_neighbours(&own, comm);
+        // The interval.
+        let end_time = sim.case.run.end_time.unwrap_or(f64::INFINITY);
+        // A power of two times the DEM step: the choice does not move with the round-off of the
+        // flow's step control (which differs with the rank count), only at its thresholds.
+        let dt = sim.params.dt;
+        let target = d.dt.min(self.rate_bound).max(d.settings.min_time_step);
+        let k = (target / dt).log2().floor();
+        let left = end_time - sim.time;
+        if self.dem {
+            let n = if k >= 0.0 { 2f64.powi(k.min(62.0) as i32) as u64 } else { 1 };
+            let n_left = ((left / dt).round() as u64).max(1);
+            self.substeps = n.min(self.max_substeps).min(n_left);
+            self.interval = self.substeps as f64 * dt;
+        } else {
+            self.substeps = 0;
+            self.interval = (dt * 2f64.powi(k.clamp(-60.0, 60.0) as i32)).min(left).max(d.settings.min_time_step);
+        }
+        sim.timers.add(StageId::Growth, t.elapsed().as_secs_f64());
+        Ok(())
+    }
+
+    /// Stage 2: the DEM steps of the interval, each after the growth over it; a rigid scene grows
+    /// the grains in place over the interval. The pass's first step number was counted by the loop.
+    pub fn move_grains(&mut self, sim: &mut Simulation, growth: &mut GrowthStage, dem: &mut DemStage, comm: &Comm) -> Result<(), SimError> {
+        if !self.dem {
+            let t = Instant::now();
+            if self.grows {
+                growth.grow_over(sim, self.interval);
+            }
+            sim.time += self.interval;
+            sim.timers.add(StageId::Growth, t.elapsed().as_secs_f64());
+            return Ok(());
+        }
+        for k in 0..self.substeps {
+            if k > 0 {
+                sim.step += 1;
+            }
+            let t = Instant::now();
+            if self.grows {
+                growth.run(sim);
+            }
+            sim.timers.add(StageId::Growth, t.elapsed().as_secs_f64());
+            let t = Instant::now();
+            dem.step(sim, k + 1 == self.substeps, comm)?;
+            sim.timers.add(StageId::Dem, t.elapsed().as_secs_f64());
+        }
+        Ok(())
+    }
+
+    /// The water every cell of an owned unit gives its grains over the interval [m^3]: each
+    /// grain's volume increase split over its wet cells by surface (collective).
+    fn sinks(&mut self, sim: &Simulation, growth: &GrowthStage, comm: &Comm) -> Result<(), SimError> {
+        let g = &sim.grains;
+        let mut rho = Vec::with_capacity(g.owned);
+        let mut took = ExactSum::new();
+        for i in 0..g.owned {
+            let id = g.id[i];
+            let pg = growth.per_grain.get(&id).ok_or_else(|| {
+                setup(coupling::CouplingError::Grain { grain: id, what: "has no wetted fraction (it moved farther than a slab in one interval)".into() })
+            })?;
+            let dw = sphere_volume(g.radius[i]) - sphere_volume(pg[2]);
+            took.add(dw);
+            let r = if pg[1] > 0.0 {
+                dw / pg[1]
+            } else if dw == 0.0 {
+                0.0
+            } else {
+                return Err(setup(coupling::CouplingError::Grain { grain: id, what: format!("grew by {dw:e} m^3 with no wetted surface") }));
+            };
+            rho.push((id, [r]));
+        }
+        self.absorbed_by_grains.merge(&took);
+        let rho = coupling::share_with_neighbours(&rho, comm);
+        let mut sink = vec![0.0; self.cell_unit.len()];
+        for s in self.surfaces.iter().filter(|s| s.wet) {
+            let r = rho.get(&s.grain).ok_or_else(|| {
+                setup(coupling::CouplingError::Grain { grain: s.grain, what: "is in a cell here but no rank near sent its absorbed water".into() })
+            })?;
+            sink[s.cell as usize] += r[0] * s.area;
+        }
+        self.cell_sink = sink;
+        Ok(())
+    }
+
+    /// Stage 3: the sinks, and the geometry of the moved and grown grains (or a rebuild with its
+    /// remap); the flow's sources and the new network wait for stage 4 (collective).
+    pub fn geometry(&mut self, sim: &mut Simulation, growth: &GrowthStage, flow: &mut FlowStage, comm: &Comm) -> Result<(), SimError> {
+        let t_geo = Instant::now();
+        self.sinks(sim, growth, comm)?;
+        let dt_c = self.interval;
+        let g = &sim.grains;
+        let pts: Vec<GrainPoint> = (0..g.owned).map(|i| GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] }).collect();
+        let stale = flow.pores.update_geometry(&pts, &sim.walls.position, comm)?;
+        // Start volumes, water and sinks on the units the flow steps on.
+        let src = match stale {
+            None => {
+                sim.timers.add(StageId::Geometry, t_geo.elapsed().as_secs_f64());
+                let d = flow.dynamic();
+                let new_net = FlowNetwork::new(&flow.pores.assembly, comm);
+                let v_new: FxHashMap<u64, f64> = new_net.units.iter().map(|u| (u.gid, u.volume)).collect();
+                let net = &d.tp.net;
+                let mut deformation = vec![0.0; net.units.len()];
+                for (i, u) in net.units.iter().enumerate() {
+                    deformation[i] = (v_new.get(&u.gid).copied().unwrap_or(u.volume) - u.volume) / dt_c;
+                }
+                let mut absorption = vec![0.0; net.n_owned()];
+                for (k, &s) in self.cell_sink.iter().enumerate() {
+                    absorption[self.cell_unit[k]] += s / dt_c;
+                }
+                (Sources { deformation, absorption }, new_net)
+            }
+            Some(why) => {
+                self.stale_reasons.push(format!("{why:?}"));
+                let t = Instant::now();
+                let r = self.rebuild(sim, flow, &pts, dt_c, comm)?;
+                sim.timers.add(StageId::Retriangulation, t.elapsed().as_secs_f64());
+                r
+            }
+        };
+        self.pending = Some(src);
+        Ok(())
+    }
+
+    /// Stage 4: the flow over the interval with the sources of stage 3, then the units take their
+    /// new geometry; the balances are checked (collective). Returns the end of the run, if reached.
+    pub fn flow(&mut self, sim: &mut Simulation, flow: &mut FlowStage, comm: &Comm) -> Result<Option<EndReason>, SimError> {
+        let (src, new_net) = self.pending.take().expect("stage 3 ran before stage 4");
+        let t_flow = Instant::now();
+        let until = sim.time;
+        self.flow_steps = flow.integrate_to(sim, &src, until, comm)?;
+        // The units take their new geometry, with their water.
+        self.take_geometry(flow, new_net, comm)?;
+        flow.dynamic_mut().verify_balance(comm).map_err(|e| SimError::Conservation { step: sim.step, what: e.to_string() })?;
+        flow.check_cells(sim.step, comm)?;
+        // The pores gave up what the grains took, to round-off.
+        let [_, _, absorbed] = flow.dynamic().book.other_totals(comm);
+        let mut all = [self.absorbed_by_grains.clone()];
+        comm.sum_exact(&mut all);
+        let initial = flow.dynamic().book.initial;
+        self.grain_balance_max = self.grain_balance_max.max((all[0].value() - absorbed).abs() / initial.abs().max(f64::MIN_POSITIVE));
+        self.rate_bound = self.rate_bound_of(flow, &src, comm);
+        self.intervals += 1;
+        sim.timers.add(StageId::Flow, t_flow.elapsed().as_secs_f64());
+        self.end(sim, flow, comm)
+    }
+
+    /// Whether the run has reached its end: the pore water used up, no wet grain surface left,
+    /// nothing changing (no swelling, the flow steady), the end time.
+    fn end(&mut self, sim: &Simulation, flow: &FlowStage, comm: &Comm) -> Result<Option<EndReason>, SimError> {
+        let d = flow.dynamic();
+        let w = d.tp.water_in_pores(comm);
+        let end_time = sim.case.run.end_time.unwrap_or(f64::INFINITY);
+        let why = if w <= USED_UP * d.book.initial {
+            Some("the pore water is used up")
+        } else if self.grows && self.wetted_area_fraction == 0.0 {
+            Some("no grain touches pore water any more")
+        } else if !self.grows && flow.last.invaded == 0 && flow.last.max_ds < 1e-9 && self.intervals > 1 {
+            Some("nothing changes any more (no swelling, the flow at rest)")
+        } else if sim.time >= end_time * (1.0 - 1e-12) {
+            Some("the end time")
+        } else if d.steps >= flow.settings_max_steps() {
+            self.end_reason = Some("the flow's step cap (flow.dynamic.max_steps)".into());
+            return Ok(Some(EndReason::StepCap));
+        } else {
+            None
+        };
+        Ok(why.map(|w| {
+            self.end_reason = Some(w.to_string());
+            EndReason::Finished
+        }))
+    }
+
+    /// The shortest time over which the last interval's sources alone would change a unit's
+    /// saturation by the flow's bound \[s\] (collective).
+    fn rate_bound_of(&self, flow: &FlowStage, src: &Sources, comm: &Comm) -> f64 {
+        let d = flow.dynamic();
+        let (net, st) = (&d.tp.net, &d.tp.state);
+        let ds_max = d.settings.max_saturation_change;
+        let mut best = f64::INFINITY;
+        for i in 0..net.n_owned() {
+            if d.tp.role[i] != Role::Free || st.phase[i] != UnitPhase::Interface {
+                continue;
+            }
+            let v = net.units[i].volume;
+            let a = src.absorption.get(i).copied().unwrap_or(0.0);
+            let dv = src.deformation.get(i).copied().unwrap_or(0.0);
+            let rate = (a + st.saturation[i] * dv).abs() / v.max(f64::MIN_POSITIVE);
+            if rate > 0.0 {
+                best = best.min(ds_max / rate);
+            }
+        }
+        let mut b = [best];
+        comm.min_in_place(&mut b);
+        b[0]
+    }
+
+    /// The flow's units take the geometry of `new_net` (the same units) with their water: a
+    /// saturated unit stays full (the difference of round-off is truncated), an interface unit's
+    /// pressure goes back on its new curve (collective).
+    fn take_geometry(&self, flow: &mut FlowStage, new_net: FlowNetwork, comm: &Comm) -> Result<(), SimError> {
+        let d = flow.dynamic_mut();
+        let old = &d.tp;
+        let idx: FxHashMap<u64, usize> = old.net.units.iter().enumerate().map(|(i, u)| (u.gid, i)).collect();
+        let n = new_net.units.len();
+        let mut st = UnitState { pressure: vec![0.0; n], saturation: vec![0.0; n], water: vec![0.0; n], phase: vec![UnitPhase::Saturated; n] };
+        for (j, u) in new_net.units.iter().enumerate() {
+            let i = idx[&u.gid];
+            st.pressure[j] = old.state.pressure[i];
+            st.water[j] = old.state.water[i];
+            st.phase[j] = old.state.phase[i];
+        }
+        d.set_network(new_net, st, false, comm)?;
+        settle_phases(d, comm);
+        Ok(())
+    }
+
+    /// A new triangulation at the grains' current positions and radii, the start-of-interval
+    /// water, volumes and sinks remapped onto its units, the flow put on them (collective).
+    fn rebuild(&mut self, sim: &Simulation, flow: &mut FlowStage, pts: &[GrainPoint], dt_c: f64, comm: &Comm) -> Result<(Sources, FlowNetwork), SimError> {
+        let d = flow.dynamic();
+        let (net, st) = (&d.tp.net, &d.tp.state);
+        // The old cells' loads: each unit's water split over its cells by volume.
+        let cells: Vec<(&CellRec, u64)> = flow.pores.cells_of_owned_units().collect();
+        let mut unit_void = vec![0.0; net.n_owned()];
+        for (k, (c, _)) in cells.iter().enumerate() {
+            unit_void[self.cell_unit[k]] += c.void_volume;
+        }
+        let mut w_before = [ExactSum::new()];
+        for &w in &st.water[..net.n_owned()] {
+            w_before[0].add(w);
+        }
+        let old: Vec<OldCell> = cells
+            .iter()
+            .enumerate()
+            .map(|(k, (c, _))| {
+                let i = self.cell_unit[k];
+                let share = if unit_void[i] > 0.0 { c.void_volume / unit_void[i] } else { 0.0 };
+                let mut l = [0.0; LOAD_LEN];
+                l[load::WATER] = st.water[i] * share;
+                l[load::VOLUME] = c.void_volume;
+                l[load::SINK] = self.cell_sink[k];
+                l[load::PRESSURE_VOLUME] = st.pressure[i] * c.void_volume.max(0.0);
+                l[load::INTERFACE] = (st.phase[i] == UnitPhase::Interface) as u8 as f64;
+                l[load::DRAINED] = (st.phase[i] == UnitPhase::Drained) as u8 as f64;
+                l[load::ALL] = 1.0;
+                OldCell { key: c.key, radius: c.radius, omega: c.omega, load: l }
+            })
+            .collect();
+        let ps = sim.case.pores.clone().expect("a coupled scene has [pores]");
+        let slabs = sim.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(sim.case.dem.slab_axis.index()));
+        let pores = super::with_halo_hint(&ps, |ps| PoreState::build(pts, &sim.walls.position, &slabs, ps, comm))?;
+        let new_cells: Vec<(CellRec, u64)> = pores.cells_of_owned_units().map(|(c, u)| (*c, u)).collect();
+        let refs: Vec<&CellRec> = new_cells.iter().map(|(c, _)| c).collect();
+        let owned = Self::owned_ids(sim);
+        let (loads, rep) = coupling::remap(&old, &refs, &|id| owned.contains_key(&id), comm).map_err(setup)?;
+        // Unit loads.
+        let true_net = FlowNetwork::new(&pores.assembly, comm);
+        let n_own = true_net.n_owned();
+        let mut ul = vec![[0.0; LOAD_LEN]; n_own];
+        for ((_, u), l) in new_cells.iter().zip(&loads) {
+            let i = true_net.local(*u).expect("an owned unit");
+            for q in 0..LOAD_LEN {
+                ul[i][q] += l[q];
+            }
+        }
+        let nl = true_net.units.len();
+        let mut v0: Vec<f64> = (0..nl).map(|i| if i < n_own { ul[i][load::VOLUME] } else { 0.0 }).collect();
+        true_net.refresh_halo(&mut v0, 1, comm);
+        let mut start_net = true_net.clone();
+        for (u, &v) in start_net.units.iter_mut().zip(&v0) {
+            u.volume = v;
+        }
+        let s_min = d.settings.residual_saturation;
+        let mut state = UnitState { pressure: vec![0.0; nl], saturation: vec![0.0; nl], water: vec![0.0; nl], phase: vec![UnitPhase::Saturated; nl] };
+        for i in 0..n_own {
+            let l = &ul[i];
+            let v = l[load::VOLUME];
+            let mut w = l[load::WATER];
+            let s = if v > 0.0 { w / v } else { 0.0 };
+            let phase = if l[load::INTERFACE] == 0.0 && l[load::DRAINED] == 0.0 {
+                UnitPhase::Saturated
+            } else if l[load::DRAINED] == l[load::ALL] {
+                UnitPhase::Drained
+            } else if s >= 1.0 - 1e-12 {
+                UnitPhase::Saturated
+            } else if s <= s_min {
+                UnitPhase::Drained
+            } else {
+                UnitPhase::Interface
+            };
+            if phase == UnitPhase::Saturated && v > 0.0 {
+                w = v;
+            }
+            state.water[i] = w;
+            state.saturation[i] = if v > 0.0 { w / v } else { 0.0 };
+            state.phase[i] = phase;
+            state.pressure[i] = if v > 0.0 { l[load::PRESSURE_VOLUME] / v } else { 0.0 };
+        }
+        // The remap's own round-off, booked so that the balance stays exact.
+        let mut w_after = [ExactSum::new()];
+        for &w in &state.water[..n_own] {
+            w_after[0].add(w);
+        }
+        comm.sum_exact(&mut w_before);
+        comm.sum_exact(&mut w_after);
+        let diff = w_before[0].value() - w_after[0].value();
+        let d = flow.dynamic_mut();
+        if comm.is_root() {
+            if diff > 0.0 {
+                d.book.truncated_removed.add(diff);
+            } else {
+                d.book.truncated_added.add(-diff);
+            }
+        }
+        d.set_network(start_net, state, true, comm)?;
+        d.tp.state.refresh_halo(&d.tp.net, comm);
+        settle_phases(d, comm);
+        // Sources on the new units.
+        let deformation: Vec<f64> = (0..nl).map(|i| (true_net.units[i].volume - v0[i]) / dt_c).collect();
+        let absorption: Vec<f64> = (0..n_own).map(|i| ul[i][load::SINK] / dt_c).collect();
+        flow.pores = pores;
+        flow.units_rebuilt = true;
+        self.retriangulations += 1;
+        self.remap.matched_cells += rep.matched_cells;
+        self.remap.old_unmatched += rep.old_unmatched;
+        self.remap.new_unmatched += rep.new_unmatched;
+        self.remap.pooled_water += rep.pooled_water;
+        // The cells of the new owned units carry this interval's sinks (for the next rebuild, if
+        // any, and the checks).
+        self.cell_unit = new_cells.iter().map(|(_, u)| true_net.local(*u).expect("an owned unit")).collect();
+        self.cell_sink = loads.iter().map(|l| l[load::SINK]).collect();
+        Ok((Sources { deformation, absorption }, true_net))
+    }
+
+    /// One row of the coupled time series (collective).
+    pub fn write_row(&self, sim: &Simulation, growth: &GrowthStage, flow: &FlowStage, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
+        let f = flow.figures(comm);
+        let sw = growth.figures(sim, comm);
+        let d = flow.dynamic();
+        let [removed, added, absorbed] = d.book.other_totals(comm);
+        let porosity = flow.pores.assembly.checks.porosity_from_cells();
+        let row = [
+            ("time", Cell::F64(sim.time)),
+            ("step", Cell::U64(sim.step)),
+            ("interval", Cell::F64(self.interval)),
+            ("dem_substeps", Cell::U64(self.substeps)),
+            ("flow_steps", Cell::U64(self.flow_steps as u64)),
+            ("absorption_ratio", Cell::F64(sw.absorption_ratio)),
+            ("mean_radius_ratio", Cell::F64(sw.mean_radius_ratio)),
+            ("normalised_swelling_rate", Cell::F64(sw.normalised_rate)),
+            ("saturation", Cell::F64(f.saturation)),
+            ("capillary_pressure_interface_avg", Cell::F64(sim_pc(d.tp.p_air, f.water_pressure_interface_avg))),
+            ("capillary_pressure_volume_avg", Cell::F64(sim_pc(d.tp.p_air, f.water_pressure_volume_avg))),
+            ("interfacial_area", Cell::F64(f.interfacial_area)),
+            ("wetted_fraction", Cell::F64(self.wetted_area_fraction)),
+            ("bed_height", Cell::F64(bed_height(sim, comm))),
+            ("porosity", Cell::F64(porosity)),
+            ("void_volume", Cell::F64(f.void_volume)),
+            ("water_volume", Cell::F64(f.water_volume)),
+            ("absorbed", Cell::F64(absorbed)),
+            ("truncated_removed", Cell::F64(removed)),
+            ("truncated_added", Cell::F64(added)),
+            ("water_balance_error", Cell::F64(d.book.max_error)),
+            ("grain_water_balance_error", Cell::F64(self.grain_balance_max)),
+            ("retriangulations", Cell::U64(self.retriangulations)),
+        ];
+        io.file.append_row(SERIES, &row, comm)?;
+        Ok(())
+    }
+
+    /// The coupled figures of `summary.json` (collective).
+    pub fn summary(&self, flow: &FlowStage, s: &mut Summary, comm: &Comm) {
+        let mut all = [self.absorbed_by_grains.clone()];
+        comm.sum_exact(&mut all);
+        s.set("retriangulations", self.retriangulations);
+        s.set("coupled_intervals", self.intervals);
+        s.set("grain_water_balance_error", self.grain_balance_max);
+        s.set("absorbed_by_grains_m3", all[0].value());
+        s.set("remap", self.remap);
+        s.set("retriangulation_reasons", &self.stale_reasons);
+        s.set("desaturated_held_units", flow.dynamic().desaturated_held);
+        s.set("final_wetted_area_fraction", self.wetted_area_fraction);
+        s.set("porosity_final", flow.pores.assembly.checks.porosity_from_cells());
+        if let Some(r) = &self.end_reason {
+            s.set("end_cause", r.as_str());
+        }
+    }
+}
+
+/// Capillary pressure from the air pressure and a water pressure \[Pa\] (NaN stays NaN).
+fn sim_pc(p_air: f64, p_w: f64) -> f64 {
+    p_air - p_w
+}
+
+/// After the units took a new geometry: an interface unit beyond a bound of its new volume
+/// becomes saturated (full) or drained (at the floor), the difference truncated; every interface
+/// unit's pressure goes onto its new curve (collective).
+fn settle_phases(d: &mut crate::flow::DynamicFlow, comm: &Comm) {
+    let n = d.tp.net.n_owned();
+    let s_min = d.settings.residual_saturation;
+    for i in 0..n {
+        if d.tp.role[i] != Role::Free {
+            continue;
+        }
+        let v = d.tp.net.units[i].volume;
+        let st = &mut d.tp.state;
+        let w = st.water[i];
+        match st.phase[i] {
+            UnitPhase::Saturated => {
+                if w != v {
+                    if w > v {
+                        d.book.truncated_removed.add(w - v);
+                    } else {
+                        d.book.truncated_added.add(v - w);
+                    }
+                    st.water[i] = v;
+                }
+                st.saturation[i] = 1.0;
+            }
+            UnitPhase::Interface => {
+                let s = w / v;
+                if s >= 1.0 {
+                    d.book.truncated_removed.add(w - v);
+                    st.water[i] = v;
+                    st.saturation[i] = 1.0;
+                    st.phase[i] = UnitPhase::Saturated;
+                } else if s <= s_min {
+                    st.saturation[i] = s.max(0.0);
+                    if s < 0.0 {
+                        d.book.truncated_added.add(-w);
+                        st.water[i] = 0.0;
+                        st.saturation[i] = 0.0;
+                    }
+                    st.phase[i] = UnitPhase::Drained;
+                } else {
+                    st.saturation[i] = s;
+                }
+            }
+            UnitPhase::Drained => {
+                st.saturation[i] = if v > 0.0 { w / v } else { 0.0 };
+            }
+        }
+    }
+    for i in 0..n {
+        if d.tp.role[i] == Role::Free && d.tp.state.phase[i] == UnitPhase::Interface {
+            if let Some(p) = d.curve_pressure(i, d.tp.state.saturation[i]) {
+                d.tp.state.pressure[i] = p;
+            }
+        }
+    }
+    d.tp.state.refresh_halo(&d.tp.net, comm);
+}

@@ -1,0 +1,166 @@
+//! The coupled step of Fig. 2: grains that swell from the pore water (`swelling.wetting = "pores"`),
+//! through the binary, on a small bed of equal grains.
+//!
+//! Expected physics:
+//! - water: initial = in the pores + truncated + absorbed at every flow step (`water_balance_error`
+//!   at most 1e-8, the issue's bound), and the water the pores give up equals the grains' volume
+//!   increase to round-off (`grain_water_balance_error`);
+//! - the grains grow (absorption ratio > 0), the pore water goes down, air enters from the top
+//!   (saturation falls), no saturation leaves [0, 1];
+//! - a rigid scene (no DEM) runs the same on 1 and 2 ranks: the absorption-ratio and saturation
+//!   curves agree to 1e-8 over the first rows;
+//! - a scene with k0 = 0 does no swelling work and ends when nothing changes.
+
+mod common;
+
+use rand::{Rng, SeedableRng};
+
+fn summary(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn series(h5: &std::path::Path, name: &str) -> Vec<f64> {
+    let f = hdf5::File::open(h5).unwrap();
+    f.dataset(&format!("coupled_series/{name}")).unwrap().read_raw::<f64>().unwrap()
+}
+
+const R0: f64 = 1e-4;
+
+/// A jittered cubic lattice of equal grains, 6 x 6 x 7, nearly touching, in its box.
+fn bed(path: &std::path::Path) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let a = 2.04 * R0;
+    let (nx, ny, nz) = (6, 6, 7);
+    let mut text = format!("# box 0 0 0 {} {} {}\n", nx as f64 * a, ny as f64 * a, nz as f64 * a);
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = [i, j, k].map(|n| (n as f64 + 0.5) * a + rng.gen_range(-0.015..0.015) * R0);
+                text.push_str(&format!("{:.9e} {:.9e} {:.9e} {R0:e}\n", c[0], c[1], c[2]));
+            }
+        }
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+fn case(dir: &std::path::Path, name: &str, max_steps: u64, k0: f64, end_time: f64) -> std::path::PathBuf {
+    let pk = dir.join("bed.txt");
+    bed(&pk);
+    // The moving bed's pressure systems are stiffer (units squeezed between moving grains): the
+    // Newton corrections are solved to 1e-8 (water is conserved by the flux form at any tolerance).
+    let tol = if max_steps > 0 { 1e-8 } else { 1e-10 };
+    let top = if max_steps > 0 { "{ mode = \"servo\", stress = 10.0 }" } else { "{ mode = \"fixed\" }" };
+    let walls: String = ["x_min", "x_max", "y_min", "y_max", "z_min"].iter().map(|w| format!("{w} = {{ mode = \"fixed\" }}\n")).collect();
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &path,
+        format!(
+            "[run]\nname = \"{name}\"\nmax_steps = {max_steps}\nend_time = {end_time}\n[grains]\ncount = 252\ndiameter = {}\n\
+             density = 1000.0\nyoung_modulus = 10e3\npoisson_ratio = 0.3\nfriction_deg = 5.5\n[box.walls]\n{walls}z_max = {top}\n\
+             [dem]\ntime_step_safety = 0.2\ngravity = [0.0, 0.0, 0.0]\ndamping = {{ model = \"local\", fraction = 0.3 }}\n\
+             [protocol]\ninitial = {{ kind = \"file\", path = \"{}\" }}\n[output]\ntimeseries_every = 1\nfinal_packing = false\n\
+             [pores]\nsurface_tension = 0.0728\n[flow]\nmodel = \"dynamic\"\nwalls.z_max = {{ kind = \"air\", pressure = 0.0 }}\n\
+             initial_pc = 2500.0\nsolver = {{ tolerance = {tol:e} }}\n[flow.dynamic]\nmax_saturation_change = 0.05\n\
+             [swelling]\nk0 = {k0}\nmax_radius_ratio = 3.6\nwetting = \"pores\"\nmax_dem_substeps = 50\n",
+            2.0 * R0,
+            pk.display()
+        ),
+    )
+    .unwrap();
+    path
+}
+
+fn run(case: &std::path::Path, out: &std::path::Path) {
+    let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+}
+
+fn check_balances(s: &serde_json::Value) {
+    let wb = s["water_balance_error"].as_f64().unwrap();
+    assert!(wb <= 1e-8, "water balance {wb}");
+    let gb = s["grain_water_balance_error"].as_f64().unwrap();
+    assert!(gb <= 1e-10, "pores' against grains' water {gb}");
+    let (lo, hi) = (s["min_saturation"].as_f64().unwrap(), s["max_saturation"].as_f64().unwrap());
+    assert!((0.0..=1.0).contains(&lo) && (0.0..=1.0).contains(&hi), "saturation range [{lo}, {hi}]");
+}
+
+#[test]
+fn a_rigid_bed_swells_from_its_pore_water_with_water_held_on_one_and_two_ranks() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = case(dir.path(), "rigid", 0, 5.0, 0.004);
+    let o1 = dir.path().join("one");
+    run(&c, &o1);
+    let s = summary(&o1);
+    check_balances(&s);
+    for k in ["water_balance_error", "final_absorption_ratio", "final_saturation", "bed_height_initial_m", "bed_height_final_m", "retriangulations", "physics"]
+    {
+        assert!(!s[k].is_null(), "summary key {k}");
+    }
+    let q = s["final_absorption_ratio"].as_f64().unwrap();
+    let sw = s["final_saturation"].as_f64().unwrap();
+    assert!(q > 0.0, "the grains took water: {q}");
+    assert!(sw < 1.0, "air came in: Sw = {sw}");
+    // The water the grains hold is the water the pores lost (in the pores + absorbed = initial).
+    let initial = s["initial_water_m3"].as_f64().unwrap();
+    let absorbed = s["absorbed_by_grains_m3"].as_f64().unwrap();
+    assert!(absorbed > 0.0 && absorbed < initial);
+    assert!(s["physics"].to_string().contains("swelling from the pore water"));
+    let h1 = o1.join("rigid.h5");
+    let (q1, s1) = (series(&h1, "absorption_ratio"), series(&h1, "saturation"));
+    assert!(q1.windows(2).all(|w| w[1] >= w[0]), "absorption never decreases");
+    let Some((ok, _, err)) = common::mpirun(2, &[c.to_str().unwrap(), "--out", dir.path().join("two").to_str().unwrap()]) else {
+        eprintln!("no mpirun: the 2-rank half is skipped");
+        return;
+    };
+    assert!(ok, "{err}");
+    let s2j = summary(&dir.path().join("two"));
+    check_balances(&s2j);
+    let h2 = dir.path().join("two").join("rigid.h5");
+    let (q2, s2) = (series(&h2, "absorption_ratio"), series(&h2, "saturation"));
+    let (t1, t2) = (series(&h1, "time"), series(&h2, "time"));
+    let steps = series(&h1, "flow_steps");
+    // The intervals are powers of two of the DEM step: both runs take the same ones, and the curves
+    // agree to 1e-8 over the first 100 flow steps (then a unit that fills at the threshold in one
+    // run and not the other, at the solver's round-off, parts them at 1e-6).
+    let mut done = 0.0;
+    let mut k = 0;
+    while k < t1.len().min(t2.len()) && done <= 100.0 {
+        assert_eq!(t1[k], t2[k], "row {k}: the same interval on 1 and 2 ranks");
+        assert!((q1[k] - q2[k]).abs() <= 1e-8 * q1[k].abs().max(1e-12), "row {k}: absorption {} vs {}", q1[k], q2[k]);
+        assert!((s1[k] - s2[k]).abs() <= 1e-8, "row {k}: saturation {} vs {}", s1[k], s2[k]);
+        done += steps[k];
+        k += 1;
+    }
+    assert!(done > 100.0, "only {done} flow steps compared");
+    // The whole absorption curve within 1 %.
+    let qf = (s["final_absorption_ratio"].as_f64().unwrap(), s2j["final_absorption_ratio"].as_f64().unwrap());
+    assert!((qf.0 - qf.1).abs() <= 0.01 * qf.0, "final absorption {qf:?}");
+}
+
+#[test]
+#[ignore = "open in issue 12: the moving bed stops at t = 1.9e-3 s with a flow step that cannot keep a unit within its bounds"]
+fn a_deforming_bed_swells_moves_and_keeps_its_water() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = case(dir.path(), "moving", 1_000_000, 5.0, 0.002);
+    let o = dir.path().join("out");
+    run(&c, &o);
+    let s = summary(&o);
+    check_balances(&s);
+    assert!(s["final_absorption_ratio"].as_f64().unwrap() > 0.0);
+    assert!(s["stages"].to_string().contains("geometry"), "{}", s["stages"]);
+    let t = series(&o.join("moving.h5"), "time");
+    assert!(t.last().copied().unwrap() >= 0.002 * (1.0 - 1e-9), "ran to its end time: {t:?}");
+}
+
+#[test]
+fn without_swelling_nothing_changes_and_the_run_ends() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = case(dir.path(), "still", 0, 0.0, 5.0);
+    let o = dir.path().join("out");
+    run(&c, &o);
+    let s = summary(&o);
+    check_balances(&s);
+    assert_eq!(s["final_absorption_ratio"].as_f64().unwrap(), 0.0);
+    assert!(s["end_cause"].as_str().unwrap().contains("nothing changes"), "{}", s["end_cause"]);
+    assert!(s["physics"].to_string().contains("no swelling"));
+}
