@@ -138,7 +138,6 @@ fn a_rigid_bed_swells_from_its_pore_water_with_water_held_on_one_and_two_ranks()
 }
 
 #[test]
-#[ignore = "open in issue 12: the moving bed stops at t = 1.9e-3 s with a flow step that cannot keep a unit within its bounds"]
 fn a_deforming_bed_swells_moves_and_keeps_its_water() {
     let dir = tempfile::tempdir().unwrap();
     let c = case(dir.path(), "moving", 1_000_000, 5.0, 0.002);

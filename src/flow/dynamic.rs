@@ -160,6 +160,11 @@ const SLIVER: f64 = 1e-6;
 /// shorten the step (it is truncated at the bound instead) [-].
 const TINY: f64 = 1e-3;
 
+/// Distance of a unit's saturation from a bound within which crossing the bound in a step makes the
+/// unit fill (or empty) and the step be redone, rather than shortened [-]. The difference to the
+/// bound is booked as truncated water.
+const FLIP_BAND: f64 = 0.02;
+
 /// Largest growth of the time step from one step to the next.
 const MAX_GROWTH: f64 = 2.0;
 
@@ -578,7 +583,10 @@ impl DynamicFlow {
                 None
             };
             if let Some((b, dir)) = crossed {
-                if (s0 - b).abs() <= bound_tol {
+                // Near the bound (within the flip band), the unit fills or empties and the step is
+                // redone with it in its new phase: the implicit pressure of a unit at a flat part of
+                // its curve cannot stop an inflow that overfills it, whatever the step.
+                if (s0 - b).abs() <= bound_tol.max(FLIP_BAND) {
                     // Already at the bound: the unit fills (or empties) and the step is redone
                     // with it in its new phase.
                     flips.push(i);
