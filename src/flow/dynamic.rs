@@ -178,15 +178,7 @@ impl DynamicFlow {
         let frozen = tp.law.iter().map(|l| l.map_or(f64::INFINITY, |l| l.p_thr)).collect();
         let mut book = WaterBook::default();
         book.initial = tp.water_in_pores(comm);
-        let mut sums = [0.0, 0.0];
-        for (i, u) in tp.net.owned_units().iter().enumerate() {
-            if tp.role[i] != Role::Closed {
-                sums[0] += u.volume;
-                sums[1] += 1.0;
-            }
-        }
-        comm.sum_in_place(&mut sums);
-        let mean_volume = sums[0] / sums[1].max(1.0);
+        let mean_volume = mean_unit_volume(&tp, comm);
         Ok(Self {
             tp,
             settings: f.dynamic.clone(),
@@ -971,15 +963,7 @@ impl DynamicFlow {
             self.pattern = None;
             self.frozen = tp.law.iter().map(|l| l.map_or(f64::INFINITY, |l| l.p_thr)).collect();
         }
-        let mut sums = [0.0, 0.0];
-        for (i, u) in tp.net.owned_units().iter().enumerate() {
-            if tp.role[i] != Role::Closed {
-                sums[0] += u.volume;
-                sums[1] += 1.0;
-            }
-        }
-        comm.sum_in_place(&mut sums);
-        self.mean_volume = sums[0] / sums[1].max(1.0);
+        self.mean_volume = mean_unit_volume(&tp, comm);
         self.tp = tp;
         self.tp.state = state;
         Ok(())
@@ -1015,6 +999,20 @@ impl DynamicFlow {
         let w = self.tp.water_in_pores(comm);
         self.book.verify(w, comm)
     }
+}
+
+/// Mean void volume of the units that take part in the flow (not closed) over all ranks [m^3]
+/// (collective).
+fn mean_unit_volume(tp: &TwoPhase, comm: &Comm) -> f64 {
+    let mut sums = [0.0, 0.0];
+    for (i, u) in tp.net.owned_units().iter().enumerate() {
+        if tp.role[i] != Role::Closed {
+            sums[0] += u.volume;
+            sums[1] += 1.0;
+        }
+    }
+    comm.sum_in_place(&mut sums);
+    sums[0] / sums[1].max(1.0)
 }
 
 /// The stored pattern of the pressure matrix: which couplings it holds and where their values sit.
