@@ -65,7 +65,7 @@ pub struct CoupledStage {
     pub intervals: u64,
     pub retriangulations: u64,
     pub remap: RemapReport,
-    /// The most water any remap moved through the grains' patches, relative to the pore water [-].
+    /// Why each rebuild was needed (the kept triangulation's staleness), in order.
     stale_reasons: Vec<String>,
     /// Water the owned grains took in since the start [m^3] (their volume increase).
     absorbed_by_grains: ExactSum,
