@@ -270,6 +270,19 @@ fn fmt_duration(s: f64) -> String {
 
 fn print_progress(p: &Progress) {
     let eta = p.eta.map_or("--:--:--".to_string(), fmt_duration);
+    if let (Some((sw, dt)), Some(used)) = (p.flow, p.water_used) {
+        eprintln!(
+            "step {:>9}  t = {:.4e} s  Sw {:.4}  water used {:5.1} %  dt {:.3e} s  elapsed {}  ETA {}",
+            p.step,
+            p.time,
+            sw,
+            100.0 * used,
+            dt,
+            fmt_duration(p.elapsed),
+            eta
+        );
+        return;
+    }
     if let Some((sw, dt)) = p.flow {
         eprintln!(
             "step {:>9}  t = {:.4e} s  Sw {:.4}  dt {:.3e} s  elapsed {}  ETA(end time) {}",

@@ -27,7 +27,7 @@
 use super::clusters::clusters;
 use super::network::FlowNetwork;
 use super::system::{PressureSystem, SystemReport};
-use super::two_phase::{Figures, Role, TwoPhase, UnitPhase, UnitState, WaterBook};
+use super::two_phase::{Figures, Role, Truncation, TwoPhase, UnitPhase, UnitState, WaterBook};
 use super::FlowError;
 use crate::case::{DynamicSection, FlowSection, TimeStepRule};
 use crate::linalg::LinalgError;
@@ -125,6 +125,8 @@ pub struct DynamicFlow {
     /// Accepted steps, rejected attempts, and the events so far (over all ranks).
     pub steps: u64,
     pub rejected: u64,
+    /// Rejected attempts by cause, indexed by [`RejectCause`] code.
+    pub rejected_by: [u64; 5],
     pub invasions: u64,
     pub fills: u64,
     pub drains: u64,
@@ -189,6 +191,7 @@ impl DynamicFlow {
             dt: f.dynamic.initial_time_step,
             steps: 0,
             rejected: 0,
+            rejected_by: [0; 5],
             invasions: 0,
             fills: 0,
             drains: 0,
@@ -304,7 +307,7 @@ impl DynamicFlow {
                     if self.dt * 0.5 < self.settings.min_time_step {
                         return Err(FlowError::Linalg(e));
                     }
-                    Attempt::Rejected { shorter: 0.5 * self.dt, unit: u64::MAX }
+                    Attempt::Rejected { shorter: 0.5 * self.dt, unit: u64::MAX, cause: RejectCause::Solver }
                 }
                 Err(e) => return Err(e),
             };
@@ -314,8 +317,9 @@ impl DynamicFlow {
                     self.rejected += rejected as u64;
                     return Ok(rep);
                 }
-                Attempt::Rejected { shorter, unit } => {
+                Attempt::Rejected { shorter, unit, cause } => {
                     rejected += 1;
+                    self.rejected_by[cause as usize] += 1;
                     self.dt = shorter;
                     if self.dt < self.settings.min_time_step || rejected > MAX_ATTEMPTS {
                         return Err(FlowError::StepTooShort { dt: self.dt, min: self.settings.min_time_step, unit, time: self.time });
@@ -539,7 +543,7 @@ impl DynamicFlow {
         }
         let p_new = p_m;
         if !converged && max_iter > 1 {
-            return Ok(Attempt::Rejected { shorter: 0.5 * dt, unit: u64::MAX });
+            return Ok(Attempt::Rejected { shorter: 0.5 * dt, unit: u64::MAX, cause: RejectCause::Newton });
         }
         let solve = solve.expect("at least one solve");
         let (w_new, out) = self.water_after(&p_new, &k, dt, src);
@@ -601,18 +605,13 @@ impl DynamicFlow {
                 // At s = 1 it is full: saturated; at s = 0 it is empty: drained with no water.
                 let full = st.saturation[i] > 0.5;
                 let w = if full { v } else { 0.0 };
-                let d = w - st.water[i];
-                if d > 0.0 {
-                    self.book.truncated_added.add(d);
-                } else {
-                    self.book.truncated_removed.add(-d);
-                }
+                self.book.truncate(Truncation::Flip, st.water[i] - w);
                 st.water[i] = w;
                 st.saturation[i] = w / v;
                 st.phase[i] = if full { UnitPhase::Saturated } else { UnitPhase::Drained };
             }
             self.tp.state.refresh_halo(&self.tp.net, comm);
-            return Ok(Attempt::Rejected { shorter: dt, unit: u64::MAX });
+            return Ok(Attempt::Rejected { shorter: dt, unit: u64::MAX, cause: RejectCause::Flip });
         }
         let local_shorter = shorter;
         let mut red = [max_ds, -shorter];
@@ -622,10 +621,10 @@ impl DynamicFlow {
         let accuracy = self.settings.time_step == TimeStepRule::Accuracy;
         let ds_max = self.settings.max_saturation_change;
         if shorter.is_finite() {
-            return Ok(Attempt::Rejected { shorter, unit: worst_unit });
+            return Ok(Attempt::Rejected { shorter, unit: worst_unit, cause: RejectCause::Bound });
         }
         if accuracy && max_ds > 2.0 * ds_max {
-            return Ok(Attempt::Rejected { shorter: dt * (0.9 * ds_max / max_ds).clamp(0.05, 0.5), unit: u64::MAX });
+            return Ok(Attempt::Rejected { shorter: dt * (0.9 * ds_max / max_ds).clamp(0.05, 0.5), unit: u64::MAX, cause: RejectCause::Accuracy });
         }
         // Accepted: commit.
         let laws: Vec<Option<crate::pore::shape::PcS>> = (0..n).map(|i| self.law(i)).collect();
@@ -641,7 +640,7 @@ impl DynamicFlow {
                 // truncated (added) water (a sink lands there only through a remap).
                 Role::Closed if a != 0.0 => {
                     self.book.absorbed.add(a);
-                    self.book.truncated_added.add(a);
+                    self.book.truncate(Truncation::Closed, -a);
                 }
                 _ => {}
             }
@@ -660,11 +659,7 @@ impl DynamicFlow {
             if sliver[i] {
                 let w0 = st.water[i] - dt * zero(&src.absorption, i);
                 let w = w0.clamp(0.0, v);
-                if w0 > w {
-                    self.book.truncated_removed.add(w0 - w);
-                } else if w > w0 {
-                    self.book.truncated_added.add(w - w0);
-                }
+                self.book.truncate(Truncation::Sliver, w0 - w);
                 st.water[i] = w;
                 st.saturation[i] = if v > 0.0 { w / v } else { 0.0 };
                 if st.saturation[i] <= s_min {
@@ -680,7 +675,7 @@ impl DynamicFlow {
                     // Its grains may still take a sink given before it drained (within an interval).
                     let w1 = st.water[i] - dt * zero(&src.absorption, i);
                     let w = w1.max(0.0);
-                    self.book.truncated_added.add(w - w1);
+                    self.book.truncate(Truncation::Floor, w1 - w);
                     st.water[i] = w;
                     st.saturation[i] = if v > 0.0 { w / v } else { 0.0 };
                     continue;
@@ -690,12 +685,12 @@ impl DynamicFlow {
                 // truncated at s = 1.
                 let w1 = st.water[i] - dt * zero(&src.absorption, i);
                 if w1 >= v {
-                    self.book.truncated_removed.add(w1 - v);
+                    self.book.truncate(Truncation::Held, w1 - v);
                     st.water[i] = v;
                     st.saturation[i] = 1.0;
                 } else {
                     let w = w1.max(0.0);
-                    self.book.truncated_added.add(w - w1);
+                    self.book.truncate(Truncation::Held, w1 - w);
                     st.water[i] = w;
                     st.saturation[i] = w / v;
                     st.phase[i] = if w / v <= s_min { UnitPhase::Drained } else { UnitPhase::Interface };
@@ -708,12 +703,7 @@ impl DynamicFlow {
             match st.phase[i] {
                 UnitPhase::Saturated => {
                     // Saturated: s stays 1; the solver's residual leaves a hair above or below.
-                    let d = w1 - v;
-                    if d > 0.0 {
-                        self.book.truncated_removed.add(d);
-                    } else if d < 0.0 {
-                        self.book.truncated_added.add(-d);
-                    }
+                    self.book.truncate(Truncation::Saturated, w1 - v);
                     st.water[i] = v;
                     st.saturation[i] = 1.0;
                 }
@@ -722,12 +712,7 @@ impl DynamicFlow {
                     // Full on its curve (or beyond, within the bound tolerance): saturated again.
                     let full = laws[i].is_some_and(|l| s1 >= 1.0 || (s1 > 1.0 - bound_tol && p_air - p_new[i] <= l.pc(1.0)));
                     if full {
-                        let d = w1 - v;
-                        if d > 0.0 {
-                            self.book.truncated_removed.add(d);
-                        } else {
-                            self.book.truncated_added.add(-d);
-                        }
+                        self.book.truncate(Truncation::Fill, w1 - v);
                         st.water[i] = v;
                         st.saturation[i] = 1.0;
                         st.phase[i] = UnitPhase::Saturated;
@@ -736,7 +721,7 @@ impl DynamicFlow {
                         // Drained: the remaining water stays in the unit, immobile; below 0 (within
                         // the bound tolerance) it is truncated to 0.
                         let w = w1.max(0.0);
-                        self.book.truncated_added.add(w - w1);
+                        self.book.truncate(Truncation::Floor, w1 - w);
                         st.water[i] = w;
                         st.saturation[i] = w / v;
                         st.phase[i] = UnitPhase::Drained;
@@ -862,18 +847,22 @@ impl DynamicFlow {
         };
         let candidate = |j: usize| j < n && self.tp.role[j] == Role::Free && st.phase[j] == UnitPhase::Saturated;
         let margin = self.settings.entry_margin;
+        // The lowest capillary pressure at which unit j holds air, pc_j(1) of its curve: air that
+        // passes a throat at a lower pc finds the unit's meniscus unstable (its curve calls it
+        // full), and the unit would fill again at once and be invaded again the next step.
+        let holds_air: Vec<f64> = (0..n).map(|j| self.law(j).map_or(f64::INFINITY, |l| l.pc(1.0))).collect();
         let mut hit = vec![false; n];
         for j in 0..n {
             if candidate(j) && self.tp.air_wall[j] {
                 let pthr = self.law(j).map_or(f64::INFINITY, |l| l.p_thr);
-                if self.tp.p_air - p[j] > pthr * (1.0 + margin) {
+                if self.tp.p_air - p[j] > (pthr * (1.0 + margin)).max(holds_air[j]) {
                     hit[j] = true;
                 }
             }
         }
         for (t, e) in net.throats.iter().zip(&net.ends) {
             for (i, j) in [(e[0], e[1]), (e[1], e[0])] {
-                if candidate(j) && invader(i) && self.tp.p_air - p[j] > t.entry_pressure * (1.0 + margin) {
+                if candidate(j) && invader(i) && self.tp.p_air - p[j] > (t.entry_pressure * (1.0 + margin)).max(holds_air[j]) {
                     hit[j] = true;
                 }
                 if self.settings.invade_neighbours_of_drained && candidate(j) && st.phase[i] == UnitPhase::Drained {
@@ -951,7 +940,7 @@ impl DynamicFlow {
             }
             if tp.role[i] == Role::Closed && state.water[i] != 0.0 {
                 if i < n {
-                    self.book.truncated_removed.add(state.water[i]);
+                    self.book.truncate(Truncation::Closed, state.water[i]);
                 }
                 state.water[i] = 0.0;
                 state.saturation[i] = 0.0;
@@ -1040,5 +1029,25 @@ pub struct SolverTotals {
 /// The outcome of one attempt.
 enum Attempt {
     Accepted(StepReport),
-    Rejected { shorter: f64, unit: u64 },
+    Rejected { shorter: f64, unit: u64, cause: RejectCause },
+}
+
+/// Why an attempt at a step was redone ([`DynamicFlow::rejected_by`] counts them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RejectCause {
+    /// A unit would cross a bound (s < 0 or s > 1): the step is shortened to stop it inside.
+    Bound = 0,
+    /// A unit near a bound crossed it: it fills (or empties) and the step is redone.
+    Flip = 1,
+    /// The largest saturation change exceeded twice its bound.
+    Accuracy = 2,
+    /// The Newton iteration did not converge within `max_picard_iterations`.
+    Newton = 3,
+    /// A linear solve failed.
+    Solver = 4,
+}
+
+impl RejectCause {
+    /// The names of the causes, in the order of their codes (the keys of `summary.json`).
+    pub const NAMES: [&'static str; 5] = ["bound", "flip", "accuracy", "newton", "solver"];
 }

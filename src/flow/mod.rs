@@ -44,7 +44,7 @@ pub use network::FlowNetwork;
 pub use saturated::{solve_saturated, SaturatedFlow, SaturatedSolver};
 pub use system::{PressureSystem, SystemReport};
 pub use dynamic::{DynamicFlow, Sources};
-pub use two_phase::{water_in_cells, Figures, Role, TwoPhase, UnitPhase, UnitState, WaterBook, WATER_TOLERANCE};
+pub use two_phase::{water_in_cells, Figures, Role, Truncation, TwoPhase, UnitPhase, UnitState, WaterBook, WATER_TOLERANCE};
 
 #[derive(Debug, Error)]
 pub enum FlowError {

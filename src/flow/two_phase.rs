@@ -143,11 +143,60 @@ pub struct WaterBook {
     pub truncated_added: ExactSum,
     /// Water absorbed by the grains [m^3] (zero without swelling).
     pub absorbed: ExactSum,
+    /// Truncated water by cause, removed minus added [m^3], indexed by [`Truncation`].
+    pub by_cause: [ExactSum; Truncation::COUNT],
     /// Largest relative error of the balance so far.
     pub max_error: f64,
 }
 
+/// Where water was truncated at a bound (the breakdown of [`WaterBook::by_cause`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Truncation {
+    /// A unit near a bound that a step overfilled (or emptied) flipped phase; the step was redone.
+    Flip = 0,
+    /// A saturated unit kept at s = 1: what the linear solver's residual leaves above or below.
+    Saturated = 1,
+    /// An interface unit that filled at the end of a step (within the bound tolerance).
+    Fill = 2,
+    /// A unit at the floor: below s = 0 by a hair, or a drained unit whose grains take more.
+    Floor = 3,
+    /// A sliver unit (it closes within the step) keeps what fits in its volume.
+    Sliver = 4,
+    /// A held saturated cluster (no path to air or a reservoir) that its grains' sinks overfill.
+    Held = 5,
+    /// A closed unit (no void): the water it held, or the sink of its grains.
+    Closed = 6,
+    /// The remap onto a new triangulation and the settling of phases on new unit volumes.
+    Geometry = 7,
+}
+
+impl Truncation {
+    pub const COUNT: usize = 8;
+    /// The names of the causes in code order (the keys of `summary.json`).
+    pub const NAMES: [&'static str; Self::COUNT] = ["flip", "saturated", "fill", "floor", "sliver", "held", "closed", "geometry"];
+}
+
 impl WaterBook {
+    /// Books `excess` [m^3] of water truncated for `cause`: positive when water is removed (a
+    /// unit above s = 1), negative when added (below a floor).
+    pub fn truncate(&mut self, cause: Truncation, excess: f64) {
+        if excess > 0.0 {
+            self.truncated_removed.add(excess);
+        } else if excess < 0.0 {
+            self.truncated_added.add(-excess);
+        } else {
+            return;
+        }
+        self.by_cause[cause as usize].add(excess);
+    }
+
+    /// [`Self::by_cause`] summed over ranks [m^3] (collective).
+    pub fn by_cause_total(&self, comm: &Comm) -> [f64; Truncation::COUNT] {
+        let mut s = self.by_cause.clone();
+        comm.sum_exact(&mut s);
+        std::array::from_fn(|k| s[k].value())
+    }
+
     /// The six wall outflows, summed over ranks [m^3] (collective).
     pub fn out_total(&self, comm: &Comm) -> [f64; 6] {
         let mut s = self.out.clone();

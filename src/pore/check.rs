@@ -28,12 +28,14 @@
 //! it) or one lens of a 0.5 % overlap in a 10 000-grain box.
 
 use super::cells::{CellRec, GrainPoint};
+use super::geom;
 use super::units::NO_UNIT;
 use super::{PoreError, PoreUnit};
 use crate::dem::volume::{cap_volume, lens_volume};
 use crate::dem::WallPlanes;
 use crate::par::{Comm, ExactSum};
 use rustc_hash::FxHashMap;
+use nalgebra::Vector3;
 use std::f64::consts::PI;
 
 /// Largest allowed difference between the two routes of a cross-check, relative to the box volume
@@ -61,9 +63,21 @@ pub struct VolumeChecks {
     pub unit_cells: u64,
     /// Grains that are no vertex of the triangulation.
     pub hidden_grains: u64,
+    /// The void volume that pairwise lenses count too much: the volume of points in three grains
+    /// ([`solid_volume`]) [m^3]. The cells' void volumes are too large, and both porosities too
+    /// high, by this much (plus [`Self::wall_lens`]).
+    pub triple_overlap: f64,
+    /// The part of the lenses beyond a wall, which the caps count a second time [m^3].
+    pub wall_lens: f64,
 }
 
 impl VolumeChecks {
+    /// The void that pairwise overlaps count too much, triple overlaps plus lenses beyond walls
+    /// [m^3].
+    pub fn overlap_excess(&self) -> f64 {
+        self.triple_overlap + self.wall_lens
+    }
+
     /// 1 - V_solid / V_box [-].
     pub fn porosity_from_grains(&self) -> f64 {
         1.0 - self.solid_volume / self.box_volume
@@ -175,23 +189,38 @@ impl VolumeChecks {
 /// (so that a pair across two ranks counts once). The overlapping pairs are found on a grid of
 /// cells one largest diameter wide, independently of the triangulation. Every partner of an owned
 /// grain must be in `all`: the triangulation halo (at least one largest diameter) ensures it.
-pub fn solid_volume(owned: usize, all: &[GrainPoint], walls: &WallPlanes) -> ExactSum {
+///
+/// The second sum is what pairwise lenses and caps miss (docs/method.md §4.3): a point in three
+/// grains, or in a lens beyond a wall, is subtracted once too often, so the solid is too small
+/// (and the cells' void too large) by the volume of those regions. It adds the volume of every
+/// triple intersection of grains with a common point ([`balls_meet`]; volume by
+/// [`geom::triple_ball_volume`]) and, for every overlapping pair that crosses a wall, the part of
+/// its lens beyond the wall ([`geom::lens_beyond_plane`]), which the two caps count again. Points
+/// in four grains are counted in several triples, so the sum is an upper estimate there.
+pub fn solid_volume(owned: usize, all: &[GrainPoint], walls: &WallPlanes) -> (ExactSum, [ExactSum; 2]) {
     let mut v = ExactSum::new();
+    let mut bound = [ExactSum::new(), ExactSum::new()];
     let d_max = 2.0 * all.iter().map(|g| g.radius).fold(0.0, f64::max);
     if !(d_max > 0.0 && d_max.is_finite()) {
-        return v;
+        return (v, bound);
     }
     let key = |p: &[f64; 3]| p.map(|x| (x / d_max).floor() as i64);
     let mut grid: FxHashMap<[i64; 3], Vec<u32>> = FxHashMap::default();
     for (j, g) in all.iter().enumerate() {
         grid.entry(key(&g.pos)).or_default().push(j as u32);
     }
+    let dist = |a: &GrainPoint, b: &GrainPoint| ((a.pos[0] - b.pos[0]).powi(2) + (a.pos[1] - b.pos[1]).powi(2) + (a.pos[2] - b.pos[2]).powi(2)).sqrt();
+    let caps = |g: &GrainPoint| -> [f64; 6] { std::array::from_fn(|w| cap_volume(g.radius, g.radius - walls.inner_distance(w, &g.pos))) };
+    // Partners of higher id that overlap an owned grain.
+    let mut partners: Vec<usize> = Vec::new();
     for a in &all[..owned] {
         let r = a.radius;
         v.add(4.0 / 3.0 * PI * r * r * r);
-        for w in 0..6 {
-            v.add(-cap_volume(r, r - walls.inner_distance(w, &a.pos)));
+        let cap_a = caps(a);
+        for c in cap_a {
+            v.add(-c);
         }
+        partners.clear();
         let k = key(&a.pos);
         for dx in -1..=1 {
             for dy in -1..=1 {
@@ -202,16 +231,82 @@ pub fn solid_volume(owned: usize, all: &[GrainPoint], walls: &WallPlanes) -> Exa
                         if b.id <= a.id {
                             continue;
                         }
-                        let d = ((a.pos[0] - b.pos[0]).powi(2) + (a.pos[1] - b.pos[1]).powi(2) + (a.pos[2] - b.pos[2]).powi(2)).sqrt();
+                        let d = dist(a, b);
                         if d < r + b.radius {
-                            v.add(-lens_volume(r, b.radius, d));
+                            let lens = lens_volume(r, b.radius, d);
+                            v.add(-lens);
+                            partners.push(j as usize);
                         }
                     }
                 }
             }
         }
+        for (x, &j) in partners.iter().enumerate() {
+            let b = &all[j];
+            let cap_b = caps(b);
+            for w in 0..6 {
+                if cap_a[w] > 0.0 && cap_b[w] > 0.0 {
+                    let (da, db) = (walls.inner_distance(w, &a.pos), walls.inner_distance(w, &b.pos));
+                    let dpar = (dist(a, b).powi(2) - (da - db).powi(2)).max(0.0).sqrt();
+                    bound[1].add(geom::lens_beyond_plane(a.radius, b.radius, da, db, dpar));
+                }
+            }
+            for &l in &partners[x + 1..] {
+                let c = &all[l];
+                let d_bc = dist(b, c);
+                if d_bc < b.radius + c.radius && balls_meet([a, b, c]) {
+                    let p = [a, b, c].map(|g| Vector3::from(g.pos));
+                    bound[0].add(geom::triple_ball_volume(&p, &[a.radius, b.radius, c.radius]));
+                }
+            }
+        }
     }
-    v
+    (v, bound)
+}
+
+/// Whether three pairwise overlapping balls have a common point. Their intersection is convex and
+/// symmetric about the plane of the centres, so it meets that plane: the question is whether the
+/// three discs there (same centres and radii) meet. If they do, the common region is bounded by
+/// arcs of one circle (a disc inside the other two, whose centre is then common) or of several,
+/// whose corners are intersection points of two circles lying in the third disc. So the discs meet
+/// iff one of the three centres or of the (up to six) pairwise circle intersections lies in all
+/// three (relative slack 1e-12 on the squared radii).
+pub fn balls_meet(g: [&GrainPoint; 3]) -> bool {
+    let p = g.map(|x| Vector3::from(x.pos));
+    let r = g.map(|x| x.radius);
+    let inside = |q: &Vector3<f64>| (0..3).all(|k| (q - p[k]).norm_squared() <= r[k] * r[k] * (1.0 + 1e-12));
+    if p.iter().any(|c| inside(c)) {
+        return true;
+    }
+    let n = (p[1] - p[0]).cross(&(p[2] - p[0]));
+    for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+        let e = p[j] - p[i];
+        let d = e.norm();
+        if d == 0.0 {
+            continue;
+        }
+        let u = e / d;
+        // Distance from i to the radical plane, and the circle's radius there.
+        let a = (d * d + r[i] * r[i] - r[j] * r[j]) / (2.0 * d);
+        let h2 = r[i] * r[i] - a * a;
+        if h2 < 0.0 {
+            continue;
+        }
+        let m = p[i] + u * a;
+        // In the plane of the centres, perpendicular to the pair's axis (any direction when collinear).
+        let w = n.cross(&u);
+        let w = if w.norm_squared() > 0.0 {
+            w.normalize()
+        } else {
+            let t = if u.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+            u.cross(&t).normalize()
+        };
+        let h = h2.sqrt();
+        if inside(&(m + w * h)) || inside(&(m - w * h)) {
+            return true;
+        }
+    }
+    false
 }
 
 /// The cell-level figures over all ranks (collective): the box `walls`, this rank's owned cells
@@ -219,7 +314,8 @@ pub fn solid_volume(owned: usize, all: &[GrainPoint], walls: &WallPlanes) -> Exa
 /// hidden grains (for the message). The unit-level figures are those of the cells until
 /// [`VolumeChecks::add_units`] sets them.
 pub fn gather_cells(walls: &WallPlanes, cells: &[CellRec], owned: usize, all: &[GrainPoint], hidden_grains: u64, comm: &Comm) -> VolumeChecks {
-    let mut sums = [ExactSum::new(), ExactSum::new(), solid_volume(owned, all, walls)];
+    let (solid, [triple, wall]) = solid_volume(owned, all, walls);
+    let mut sums = [ExactSum::new(), ExactSum::new(), solid, triple, wall];
     for c in cells {
         sums[0].add(c.tet_volume);
         sums[1].add(c.void_volume);
@@ -230,6 +326,8 @@ pub fn gather_cells(walls: &WallPlanes, cells: &[CellRec], owned: usize, all: &[
         cell_volume: sums[0].value(),
         void_volume: sums[1].value(),
         solid_volume: sums[2].value(),
+        triple_overlap: sums[3].value(),
+        wall_lens: sums[4].value(),
         hidden_grains,
         ..Default::default()
     }
@@ -275,6 +373,8 @@ mod tests {
             network_cells: 100,
             unit_cells: 100,
             hidden_grains: 0,
+            triple_overlap: 0.0,
+            wall_lens: 0.0,
         }
     }
 
@@ -312,13 +412,65 @@ mod tests {
         let b = GrainPoint { id: 1, pos: [2.0, 0.0, 0.0], radius: 1.0 };
         let sphere = 4.0 / 3.0 * PI;
         let expect = sphere - cap_volume(1.0, 0.5) - lens_volume(1.0, 1.0, 1.5);
-        let v = solid_volume(1, &[a, b], &walls).value();
+        let v = solid_volume(1, &[a, b], &walls).0.value();
         assert!((v - expect).abs() < 1e-15, "{v} {expect}");
         // Both owned: the lens once, the second sphere whole.
-        let v2 = solid_volume(2, &[a, b], &walls).value();
+        let v2 = solid_volume(2, &[a, b], &walls).0.value();
         assert!((v2 - (expect + sphere)).abs() < 1e-15);
         // The other rank owns b, with a as its halo grain: a's lens is not counted there.
-        let v3 = solid_volume(1, &[b, a], &walls).value();
+        let v3 = solid_volume(1, &[b, a], &walls).0.value();
         assert!((v3 - sphere).abs() < 1e-15);
+    }
+
+    #[test]
+    fn three_balls_meet_exactly_when_the_circumradius_fits() {
+        // Equal balls at the corners of an equilateral triangle of side 1: pairwise overlapping for
+        // r > 0.5, with a common point iff r >= 1/sqrt(3) (the circumcentre).
+        let at = |r: f64| {
+            let h = 3f64.sqrt() / 2.0;
+            [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, h, 0.0]].map(|pos| GrainPoint { id: 0, pos, radius: r })
+        };
+        let rc = 1.0 / 3f64.sqrt();
+        let g = at(rc * 1.001);
+        assert!(balls_meet([&g[0], &g[1], &g[2]]));
+        let g = at(rc * 0.999);
+        assert!(!balls_meet([&g[0], &g[1], &g[2]]));
+        // A small ball inside the lens of two large ones.
+        let a = GrainPoint { id: 0, pos: [0.0, 0.0, 0.0], radius: 1.0 };
+        let b = GrainPoint { id: 1, pos: [1.0, 0.0, 0.0], radius: 1.0 };
+        let c = GrainPoint { id: 2, pos: [0.5, 0.1, 0.0], radius: 0.05 };
+        assert!(balls_meet([&a, &b, &c]));
+        // Collinear: the outer two overlap the middle one but not each other's lens.
+        let c = GrainPoint { id: 2, pos: [1.9, 0.0, 0.0], radius: 0.5 };
+        assert!(!balls_meet([&a, &b, &c]));
+        let c = GrainPoint { id: 2, pos: [1.4, 0.0, 0.0], radius: 0.5 };
+        assert!(balls_meet([&a, &b, &c]));
+    }
+
+    #[test]
+    fn the_overlap_excess_is_the_triple_volume_and_zero_without_triples() {
+        let walls = WallPlanes([-5.0, 5.0, -5.0, 5.0, -5.0, 5.0]);
+        let h = 3f64.sqrt() / 2.0;
+        let make = |r: f64| [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, h, 0.0]].iter().enumerate().map(|(i, &pos)| GrainPoint { id: i as u64, pos, radius: r }).collect::<Vec<_>>();
+        // Pairwise overlaps without a common point: nothing.
+        assert_eq!(solid_volume(3, &make(0.55), &walls).1[0].value(), 0.0);
+        // Large overlaps: the triple volume, against a count on a midpoint grid.
+        let g = make(0.7);
+        let bound = solid_volume(3, &g, &walls).1[0].value();
+        let n = 120;
+        let (lo, hi) = ([-0.7, -0.7, -0.7], [1.7, 1.6, 0.7]);
+        let step: Vec<f64> = (0..3).map(|k| (hi[k] - lo[k]) / n as f64).collect();
+        let mut count = 0u64;
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    let q = [lo[0] + (i as f64 + 0.5) * step[0], lo[1] + (j as f64 + 0.5) * step[1], lo[2] + (k as f64 + 0.5) * step[2]];
+                    let inn = |p: &[f64; 3]| (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2) < 0.49;
+                    count += g.iter().all(|x| inn(&x.pos)) as u64;
+                }
+            }
+        }
+        let triple = count as f64 * step[0] * step[1] * step[2];
+        assert!(triple > 0.0 && (bound - triple).abs() < 0.02 * triple, "computed {bound} grid {triple}");
     }
 }

@@ -302,6 +302,128 @@ pub fn facet_solid_area(x: &[Vector3<f64>; 3], r: &[f64; 3]) -> f64 {
     }
 }
 
+/// Area [m^2] of the intersection of three discs (centres c \[m\], radii r \[m\]), exact: by
+/// Green's theorem along its boundary, the arcs of each circle that lie in the other two discs.
+/// Each circle is split at its intersections with the others and each piece kept when its
+/// midpoint lies in both other discs; a circle that meets neither is kept whole when inside both.
+pub fn disc_intersection_area(c: &[Vector2<f64>; 3], r: &[f64; 3]) -> f64 {
+    if r.iter().any(|&x| !(x > 0.0)) {
+        return 0.0;
+    }
+    let in_disc = |q: &Vector2<f64>, m: usize| (q - c[m]).norm_squared() <= r[m] * r[m];
+    let mut twice = 0.0;
+    for i in 0..3 {
+        let others = [(i + 1) % 3, (i + 2) % 3];
+        let mut cuts: Vec<f64> = Vec::with_capacity(4);
+        for &j in &others {
+            let e = c[j] - c[i];
+            let d = e.norm();
+            if d == 0.0 || d >= r[i] + r[j] || d <= (r[i] - r[j]).abs() {
+                continue;
+            }
+            let k = ((r[i] * r[i] + d * d - r[j] * r[j]) / (2.0 * r[i] * d)).clamp(-1.0, 1.0);
+            let (phi, a) = (e.y.atan2(e.x), k.acos());
+            cuts.extend([phi - a, phi + a]);
+        }
+        let point = |t: f64| c[i] + Vector2::new(t.cos(), t.sin()) * r[i];
+        let arc = |t0: f64, t1: f64| {
+            // 2 x (1/2) integral of (x dy - y dx) along the arc from t0 to t1.
+            r[i] * r[i] * (t1 - t0) + r[i] * (c[i].x * (t1.sin() - t0.sin()) - c[i].y * (t1.cos() - t0.cos()))
+        };
+        let keep = |t: f64| others.iter().all(|&m| in_disc(&point(t), m));
+        if cuts.is_empty() {
+            if keep(0.0) {
+                twice += arc(0.0, 2.0 * PI);
+            }
+            continue;
+        }
+        let mut ts: Vec<f64> = cuts.iter().map(|t| t.rem_euclid(2.0 * PI)).collect();
+        ts.sort_by(f64::total_cmp);
+        for k in 0..ts.len() {
+            let t0 = ts[k];
+            let t1 = if k + 1 < ts.len() { ts[k + 1] } else { ts[0] + 2.0 * PI };
+            if t1 > t0 && keep(0.5 * (t0 + t1)) {
+                twice += arc(t0, t1);
+            }
+        }
+    }
+    (0.5 * twice).max(0.0)
+}
+
+/// Volume [m^3] of the intersection of three balls (centres p \[m\], radii r \[m\]): the integral over
+/// the height z above the plane of the centres of the area of the three discs of radii
+/// sqrt(r^2 - z^2) there ([`disc_intersection_area`]), twice the upper half by symmetry. The top of
+/// the region, where the discs stop meeting, is found by bisection; the area, continuous and
+/// vanishing there, is integrated by Gauss-Legendre on four panels of eight points (relative error
+/// below 1e-4 on the cases of the tests). 0 when the balls have no common point.
+pub fn triple_ball_volume(p: &[Vector3<f64>; 3], r: &[f64; 3]) -> f64 {
+    let n = (p[1] - p[0]).cross(&(p[2] - p[0]));
+    let (e1, e2) = if n.norm_squared() > 0.0 {
+        let e1 = (p[1] - p[0]).normalize();
+        (e1, n.normalize().cross(&e1))
+    } else {
+        // Collinear centres: any plane through the line.
+        let u = (p[1] - p[0]).try_normalize(0.0).or_else(|| (p[2] - p[0]).try_normalize(0.0)).unwrap_or_else(Vector3::x);
+        let t = if u.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        (u, u.cross(&t).normalize())
+    };
+    let c = p.map(|q| Vector2::new((q - p[0]).dot(&e1), (q - p[0]).dot(&e2)));
+    let area = |z: f64| disc_intersection_area(&c, &r.map(|x| (x * x - z * z).max(0.0).sqrt()));
+    let h = r.iter().copied().fold(f64::INFINITY, f64::min);
+    let meet = |z: f64| {
+        let rz = r.map(|x| (x * x - z * z).max(0.0).sqrt());
+        (0..3).all(|i| (0..3).all(|j| i == j || (c[i] - c[j]).norm() < rz[i] + rz[j])) && area(z) > 0.0
+    };
+    2.0 * section_integral(area, meet, h)
+}
+
+/// Volume [m^3] of the part of the lens of two balls (radii ra, rb \[m\]) beyond a plane: the
+/// centres lie at signed distances da, db \[m\] before the plane (positive: on the near side) and
+/// dpar \[m\] apart along it. The sections parallel to the plane at depth t beyond it are discs of
+/// radii sqrt(r^2 - (d + t)^2), whose common area is [`lens_area`]; integrated over t as in
+/// [`triple_ball_volume`].
+pub fn lens_beyond_plane(ra: f64, rb: f64, da: f64, db: f64, dpar: f64) -> f64 {
+    let rho = |r: f64, d: f64, t: f64| (r * r - (d + t) * (d + t)).max(0.0).sqrt();
+    let area = |t: f64| lens_area(rho(ra, da, t), rho(rb, db, t), dpar);
+    let meet = |t: f64| rho(ra, da, t) + rho(rb, db, t) > dpar && area(t) > 0.0;
+    let h = (ra - da).min(rb - db);
+    if !(h > 0.0) {
+        return 0.0;
+    }
+    section_integral(area, meet, h)
+}
+
+/// The integral over [0, h] of a section area `area(z)` that is positive while `meet(z)` holds
+/// (from z = 0 up to some top) and 0 beyond: the top is found by bisection and the area,
+/// continuous and vanishing there, integrated by Gauss-Legendre on four panels of eight points.
+fn section_integral(area: impl Fn(f64) -> f64, meet: impl Fn(f64) -> bool, h: f64) -> f64 {
+    if !(h > 0.0) || !meet(0.0) {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (0.0, h);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if meet(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    const X: [f64; 4] = [0.1834346424956498, 0.5255324099163290, 0.7966664774136267, 0.9602898564975363];
+    const W: [f64; 4] = [0.3626837833783620, 0.3137066458778873, 0.2223810344533745, 0.1012285362903763];
+    let panels = 4;
+    let width = hi / panels as f64;
+    let mut v = 0.0;
+    for k in 0..panels {
+        let mid = (k as f64 + 0.5) * width;
+        for (x, w) in X.iter().zip(&W) {
+            v += w * (area(mid - 0.5 * width * x) + area(mid + 0.5 * width * x));
+        }
+    }
+    // Each panel's Gauss sum is over [-1, 1]: times width / 2.
+    v * 0.5 * width
+}
+
 /// Fluid cross-section [m^2] of a facet (docs/method.md §4.7): the part of the triangle of sphere centres x
 /// \[m\] not covered by the circular sections of radii r \[m\] (0 = wall point, no section).
 ///
@@ -993,5 +1115,66 @@ mod tests {
         let (own, crossed) = (half_pyramid(&x, &[r; 3], &p_i, side_i), half_pyramid(&x, &[r; 3], &half, -side_i));
         let om_half = solid_angle(&t[0], &t[1], &t[2], &half);
         assert!(rel(own.solid_surface + crossed.solid_surface, 3.0 * (om - om_half) * r * r) < 1e-13);
+    }
+    #[test]
+    fn disc_intersection_areas_by_hand() {
+        let v = |x: f64, y: f64| Vector2::new(x, y);
+        // One disc inside the other two: its own area.
+        let a = disc_intersection_area(&[v(0.0, 0.0), v(0.1, 0.0), v(0.0, 0.1)], &[0.2, 1.0, 1.0]);
+        assert!((a - PI * 0.04).abs() < 1e-14, "{a}");
+        // Two equal discs and a large third containing their lens: the 2-D lens.
+        let a = disc_intersection_area(&[v(0.0, 0.0), v(1.0, 0.0), v(0.5, 0.0)], &[1.0, 1.0, 5.0]);
+        assert!((a - lens_area(1.0, 1.0, 1.0)).abs() < 1e-13, "{a}");
+        // Apart: nothing.
+        assert_eq!(disc_intersection_area(&[v(0.0, 0.0), v(3.0, 0.0), v(0.0, 3.0)], &[1.0, 1.0, 1.0]), 0.0);
+    }
+
+    #[test]
+    fn triple_ball_volume_matches_a_lens_and_a_grid_count() {
+        let p = |x: f64, y: f64, z: f64| Vector3::new(x, y, z);
+        // A huge third ball: the triple intersection is the lens of the other two.
+        let v = triple_ball_volume(&[p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0), p(0.5, 0.3, 0.0)], &[1.0, 1.0, 10.0]);
+        let lens = crate::dem::volume::lens_volume(1.0, 1.0, 1.0);
+        assert!((v - lens).abs() < 1e-4 * lens, "{v} {lens}");
+        // Three equal balls on a triangle of side 1, r = 0.7: against a midpoint-grid count.
+        let h = 3f64.sqrt() / 2.0;
+        let c = [p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0), p(0.5, h, 0.0)];
+        let v = triple_ball_volume(&c, &[0.7; 3]);
+        let n = 160;
+        let (lo, hi) = ([0.0, 0.0, -0.7], [1.0, 0.9, 0.7]);
+        let st: Vec<f64> = (0..3).map(|k| (hi[k] - lo[k]) / n as f64).collect();
+        let mut count = 0u64;
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    let q = p(lo[0] + (i as f64 + 0.5) * st[0], lo[1] + (j as f64 + 0.5) * st[1], lo[2] + (k as f64 + 0.5) * st[2]);
+                    count += c.iter().all(|x| (q - x).norm_squared() < 0.49) as u64;
+                }
+            }
+        }
+        let grid = count as f64 * st[0] * st[1] * st[2];
+        assert!((v - grid).abs() < 0.01 * grid, "{v} {grid}");
+        // No common point: 0.
+        assert_eq!(triple_ball_volume(&c, &[0.55; 3]), 0.0);
+    }
+
+    #[test]
+    fn lens_beyond_a_plane_by_symmetry_and_limits() {
+        let lens = crate::dem::volume::lens_volume(1.0, 1.0, 1.0);
+        // The plane through both centres cuts the lens in half.
+        let v = lens_beyond_plane(1.0, 1.0, 0.0, 0.0, 1.0);
+        assert!((v - 0.5 * lens).abs() < 1e-4 * lens, "{v} {lens}");
+        // Planes at +-0.2 from the centres split the lens between them (the lens is symmetric
+        // about any plane through the axis).
+        let v = lens_beyond_plane(1.0, 1.0, -0.2, -0.2, 1.0) + lens_beyond_plane(1.0, 1.0, 0.2, 0.2, 1.0);
+        assert!((v - lens).abs() < 1e-4 * lens, "{v} {lens}");
+        // Centres on the normal (dpar = 0): the lens beyond the plane through the radical plane is
+        // the smaller ball's cap there.
+        let (ra, rb, d) = (1.0, 1.0, 1.0);
+        let v = lens_beyond_plane(ra, rb, 0.5 * d, -0.5 * d, 0.0);
+        let cap = crate::dem::volume::cap_volume(1.0, 0.5);
+        assert!((v - cap).abs() < 1e-4 * cap, "{v} {cap}");
+        // A plane past the lens: nothing.
+        assert_eq!(lens_beyond_plane(1.0, 1.0, 0.95, 0.95, 1.0), 0.0);
     }
 }

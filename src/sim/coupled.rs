@@ -28,7 +28,7 @@ use super::growth::{bed_height, GrowthStage};
 use super::stages::DemStage;
 use super::{EndReason, RunIo, SimError, Simulation, StageId};
 use crate::dem::grains::sphere_volume;
-use crate::flow::{FlowNetwork, Role, Sources, UnitPhase, UnitState};
+use crate::flow::{FlowNetwork, Role, Sources, Truncation, UnitPhase, UnitState};
 use crate::io::h5::Cell;
 use crate::io::summary::Summary;
 use crate::par::{Comm, ExactSum};
@@ -79,6 +79,9 @@ pub struct CoupledStage {
     pub wetted_area_fraction: f64,
     /// Largest relative mismatch of pores' and grains' absorbed water seen [-].
     pub grain_balance_max: f64,
+    /// Largest void volume seen that pairwise overlaps count too much, relative to the void
+    /// volume (`pore::VolumeChecks::overlap_excess`) [-].
+    pub overlap_excess_max: f64,
     /// Why the run ended, in words.
     pub end_reason: Option<String>,
     /// The sources and the new network of stage 3, for stage 4.
@@ -112,6 +115,7 @@ impl CoupledStage {
             max_substeps: sw.max_dem_substeps,
             wetted_area_fraction: f64::NAN,
             grain_balance_max: 0.0,
+            overlap_excess_max: 0.0,
             end_reason: None,
             pending: None,
         })
@@ -293,6 +297,7 @@ impl CoupledStage {
         comm.sum_exact(&mut all);
         let initial = flow.dynamic().book.initial;
         self.grain_balance_max = self.grain_balance_max.max((all[0].value() - absorbed).abs() / initial.abs().max(f64::MIN_POSITIVE));
+        self.overlap_excess_max = self.overlap_excess_max.max(overlap_excess_relative(flow));
         self.rate_bound = self.rate_bound_of(flow, &src, comm);
         self.intervals += 1;
         sim.timers.add(StageId::Flow, t_flow.elapsed().as_secs_f64());
@@ -461,11 +466,7 @@ impl CoupledStage {
         let diff = w_before[0].value() - w_after[0].value();
         let d = flow.dynamic_mut();
         if comm.is_root() {
-            if diff > 0.0 {
-                d.book.truncated_removed.add(diff);
-            } else {
-                d.book.truncated_added.add(-diff);
-            }
+            d.book.truncate(Truncation::Geometry, diff);
         }
         d.set_network(start_net, state, true, comm)?;
         d.tp.state.refresh_halo(&d.tp.net, comm);
@@ -504,8 +505,8 @@ impl CoupledStage {
             ("mean_radius_ratio", Cell::F64(sw.mean_radius_ratio)),
             ("normalised_swelling_rate", Cell::F64(sw.normalised_rate)),
             ("saturation", Cell::F64(f.saturation)),
-            ("capillary_pressure_interface_avg", Cell::F64(sim_pc(d.tp.p_air, f.water_pressure_interface_avg))),
-            ("capillary_pressure_volume_avg", Cell::F64(sim_pc(d.tp.p_air, f.water_pressure_volume_avg))),
+            ("capillary_pressure_interface_avg", Cell::F64(d.tp.p_air - f.water_pressure_interface_avg)),
+            ("capillary_pressure_volume_avg", Cell::F64(d.tp.p_air - f.water_pressure_volume_avg)),
             ("interfacial_area", Cell::F64(f.interfacial_area)),
             ("wetted_fraction", Cell::F64(self.wetted_area_fraction)),
             ("bed_height", Cell::F64(bed_height(sim, comm))),
@@ -518,6 +519,7 @@ impl CoupledStage {
             ("water_balance_error", Cell::F64(d.book.max_error)),
             ("grain_water_balance_error", Cell::F64(self.grain_balance_max)),
             ("retriangulations", Cell::U64(self.retriangulations)),
+            ("overlap_excess_relative", Cell::F64(overlap_excess_relative(flow))),
         ];
         io.file.append_row(SERIES, &row, comm)?;
         Ok(())
@@ -530,6 +532,7 @@ impl CoupledStage {
         s.set("retriangulations", self.retriangulations);
         s.set("coupled_intervals", self.intervals);
         s.set("grain_water_balance_error", self.grain_balance_max);
+        s.set("overlap_excess_max_relative", self.overlap_excess_max);
         s.set("absorbed_by_grains_m3", all[0].value());
         s.set("remap", self.remap);
         s.set("retriangulation_reasons", &self.stale_reasons);
@@ -542,9 +545,11 @@ impl CoupledStage {
     }
 }
 
-/// Capillary pressure from the air pressure and a water pressure \[Pa\] (NaN stays NaN).
-fn sim_pc(p_air: f64, p_w: f64) -> f64 {
-    p_air - p_w
+/// The void that pairwise overlaps count too much (points in three grains), relative to the cells'
+/// void volume [-] (docs/method.md §4.3).
+fn overlap_excess_relative(flow: &FlowStage) -> f64 {
+    let c = &flow.pores.assembly.checks;
+    c.overlap_excess() / c.void_volume.max(f64::MIN_POSITIVE)
 }
 
 /// After the units took a new geometry: an interface unit beyond a bound of its new volume
@@ -562,27 +567,21 @@ fn settle_phases(d: &mut crate::flow::DynamicFlow, comm: &Comm) {
         let w = st.water[i];
         match st.phase[i] {
             UnitPhase::Saturated => {
-                if w != v {
-                    if w > v {
-                        d.book.truncated_removed.add(w - v);
-                    } else {
-                        d.book.truncated_added.add(v - w);
-                    }
-                    st.water[i] = v;
-                }
+                d.book.truncate(Truncation::Geometry, w - v);
+                st.water[i] = v;
                 st.saturation[i] = 1.0;
             }
             UnitPhase::Interface => {
                 let s = w / v;
                 if s >= 1.0 {
-                    d.book.truncated_removed.add(w - v);
+                    d.book.truncate(Truncation::Geometry, w - v);
                     st.water[i] = v;
                     st.saturation[i] = 1.0;
                     st.phase[i] = UnitPhase::Saturated;
                 } else if s <= s_min {
                     st.saturation[i] = s.max(0.0);
                     if s < 0.0 {
-                        d.book.truncated_added.add(-w);
+                        d.book.truncate(Truncation::Geometry, w);
                         st.water[i] = 0.0;
                         st.saturation[i] = 0.0;
                     }

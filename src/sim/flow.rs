@@ -72,6 +72,10 @@ fn restore(d: &mut DynamicFlow, b: &crate::io::checkpoint::FlowBlock, comm: &Com
     d.dt = sc("dt")?;
     d.steps = sc("steps")? as u64;
     d.rejected = sc("rejected")? as u64;
+    // Checkpoints before the causes were counted lack them: zero.
+    for (c, n) in d.rejected_by.iter_mut().zip(crate::flow::dynamic::RejectCause::NAMES) {
+        *c = b.scalar(&format!("rejected_{n}")).unwrap_or(0.0) as u64;
+    }
     d.invasions = sc("invasions")? as u64;
     d.fills = sc("fills")? as u64;
     d.drains = sc("drains")? as u64;
@@ -93,6 +97,10 @@ fn restore(d: &mut DynamicFlow, b: &crate::io::checkpoint::FlowBlock, comm: &Com
     d.book.truncated_removed = get("truncated_removed");
     d.book.truncated_added = get("truncated_added");
     d.book.absorbed = get("absorbed");
+    // Checkpoints before the causes were booked lack them: zero.
+    for (k, nm) in crate::flow::Truncation::NAMES.iter().enumerate() {
+        d.book.by_cause[k] = get(&format!("truncated_{nm}"));
+    }
     Ok(())
 }
 
@@ -221,12 +229,17 @@ impl FlowStage {
                 ("initial_water".into(), d.book.initial),
                 ("max_error".into(), d.book.max_error),
             ]);
+            let names = crate::flow::dynamic::RejectCause::NAMES;
+            b.scalars.extend(names.iter().zip(d.rejected_by).map(|(n, c)| (format!("rejected_{n}"), c as f64)));
             let bk = &d.book;
             let mut sums: Vec<crate::par::ExactSum> = bk.out.to_vec();
             sums.extend([bk.truncated_removed.clone(), bk.truncated_added.clone(), bk.absorbed.clone()]);
             comm.sum_exact(&mut sums);
             let names = ["out_x_min", "out_x_max", "out_y_min", "out_y_max", "out_z_min", "out_z_max", "truncated_removed", "truncated_added", "absorbed"];
             b.sums = names.iter().zip(&sums).map(|(nm, s)| (nm.to_string(), s.to_limbs().to_vec())).collect();
+            let mut causes = bk.by_cause.to_vec();
+            comm.sum_exact(&mut causes);
+            b.sums.extend(crate::flow::Truncation::NAMES.iter().zip(&causes).map(|(nm, s)| (format!("truncated_{nm}"), s.to_limbs().to_vec())));
         }
         b
     }
@@ -274,6 +287,14 @@ impl FlowStage {
     }
 
     /// The dynamic model (the coupled step runs no other).
+    /// The share of the initial pore water that the grains took [-]; `None` unless the dynamic
+    /// model runs with grains that took some (collective: every rank calls it alike).
+    pub fn water_used(&self, comm: &Comm) -> Option<f64> {
+        let Model::Dynamic(d) = &self.model else { return None };
+        let [_, _, absorbed] = d.book.other_totals(comm);
+        (absorbed > 0.0 && d.book.initial > 0.0).then(|| absorbed / d.book.initial)
+    }
+
     pub fn dynamic(&self) -> &DynamicFlow {
         match &self.model {
             Model::Dynamic(d) => d,
@@ -480,6 +501,9 @@ impl FlowStage {
                 s.set("mean_flow_step_s", self.step_seconds / d.steps.max(1) as f64);
                 s.set("flow_simulated_time_s", d.time);
                 s.set("rejected_flow_steps", d.rejected);
+                let by: serde_json::Map<String, serde_json::Value> =
+                    crate::flow::dynamic::RejectCause::NAMES.iter().zip(d.rejected_by).map(|(n, c)| (n.to_string(), c.into())).collect();
+                s.set("rejected_flow_steps_by_cause", by);
                 s.set("invasions", d.invasions);
                 s.set("imbibition_completions", d.fills);
                 s.set("drained_to_floor", d.drains);
@@ -488,6 +512,9 @@ impl FlowStage {
                 let [removed, added, absorbed] = d.book.other_totals(comm);
                 s.set("truncated_removed_m3", removed);
                 s.set("truncated_added_m3", added);
+                let by: serde_json::Map<String, serde_json::Value> =
+                    crate::flow::Truncation::NAMES.iter().zip(d.book.by_cause_total(comm)).map(|(n, v)| (n.to_string(), v.into())).collect();
+                s.set("truncated_by_cause_m3", by);
                 s.set("absorbed_m3", absorbed);
                 s.set("initial_water_m3", d.book.initial);
                 s.set("linear_solver_totals", d.solver_totals);

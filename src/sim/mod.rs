@@ -152,6 +152,8 @@ pub struct Progress {
     pub phase: Phase,
     /// Global saturation and the last flow step \[s\], in a flow run.
     pub flow: Option<(f64, f64)>,
+    /// Share of the initial pore water the grains took [-], in a run that swells from the pores.
+    pub water_used: Option<f64>,
     /// Wall-clock seconds since the run started.
     pub elapsed: f64,
     /// Estimated seconds to the step cap or end time.

@@ -226,6 +226,8 @@ impl ProgressStage {
             return;
         }
         let flow_figures = flow.map(|f| (f.figures(comm).saturation, f.last.dt));
+        // The share of the initial pore water the grains took (a run that swells from the pores).
+        let water_used = flow.and_then(|f| f.water_used(comm));
         let elapsed = io.started.elapsed().as_secs_f64();
         if !comm.is_root() || elapsed - self.last_print < self.interval {
             return;
@@ -237,7 +239,13 @@ impl ProgressStage {
         let left_steps = if flow.is_some() { f64::INFINITY } else { max_steps.saturating_sub(sim.step) as f64 };
         let eta = match flow_figures {
             // A flow run: by simulated time, at the rate of simulated time so far.
-            Some(_) => (end_time - sim.time) / (sim.time / elapsed.max(1e-9)),
+            // A flow run: by simulated time, at the rate of simulated time so far; one that swells
+            // from the pores ends when the water is used up, so also by the water used (linear, so
+            // optimistic as f_w falls).
+            Some(_) => {
+                let by_time = (end_time - sim.time) / (sim.time / elapsed.max(1e-9));
+                water_used.filter(|&u| u > 0.0).map_or(by_time, |u| by_time.min(elapsed * (1.0 - u).max(0.0) / u))
+            }
             None => left_steps.min(if end_time.is_finite() { (end_time - sim.time) / sim.params.dt } else { f64::INFINITY }) / rate,
         };
         progress(&Progress {
@@ -247,6 +255,7 @@ impl ProgressStage {
             unbalanced: row.unbalanced,
             phase: sim.phase,
             flow: flow_figures,
+            water_used,
             elapsed,
             eta: eta.is_finite().then_some(eta),
         });

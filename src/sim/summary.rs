@@ -101,6 +101,8 @@ pub(crate) fn pore_summary(s: &mut Summary, a: &Assembly, build_s: f64, comm: &C
     // The cross-checks (docs/method.md §6.9), which the assembly passed, and its frame (§3.7).
     s.set("solid_volume_m3", a.checks.solid_volume);
     s.set("porosity_from_grains", a.checks.porosity_from_grains());
+    s.set("triple_overlap_m3", a.checks.triple_overlap);
+    s.set("wall_lens_m3", a.checks.wall_lens);
     s.set("cross_check_max_difference", a.checks.max_difference());
     s.set("frame_origin_m", a.origin);
     let own = &a.units[..a.owned_units];
