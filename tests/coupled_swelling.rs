@@ -82,6 +82,14 @@ fn check_balances(s: &serde_json::Value) {
     assert!(gb <= 1e-10, "pores' against grains' water {gb}");
     let (lo, hi) = (s["min_saturation"].as_f64().unwrap(), s["max_saturation"].as_f64().unwrap());
     assert!((0.0..=1.0).contains(&lo) && (0.0..=1.0).contains(&hi), "saturation range [{lo}, {hi}]");
+    // The truncation by cause adds up to the truncation booked (removed minus added).
+    let net = s["truncated_removed_m3"].as_f64().unwrap() - s["truncated_added_m3"].as_f64().unwrap();
+    let by: f64 = s["truncated_by_cause_m3"].as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum();
+    let scale = s["initial_water_m3"].as_f64().unwrap();
+    assert!((by - net).abs() <= 1e-12 * scale, "truncation by cause {by} against {net}");
+    // Every rejected step has its cause.
+    let rej: u64 = s["rejected_flow_steps_by_cause"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+    assert_eq!(rej, s["rejected_flow_steps"].as_u64().unwrap());
 }
 
 #[test]

@@ -299,10 +299,12 @@ impl DynamicFlow {
         loop {
             let attempt = match self.attempt(self.dt, src, comm) {
                 Ok(a) => a,
-                // A linear solve that fails (no convergence, a non-finite iterate) is retried with
-                // a shorter step, whose larger storage terms make the system better conditioned;
-                // only when the step floor is reached does it stop the run.
-                Err(FlowError::Linalg(e @ (LinalgError::NoConvergence { .. } | LinalgError::NonFinite { .. }))) => {
+                // A linear solve that fails (no convergence, a non-finite iterate, an error hypre
+                // raises on a nearly singular system: a cluster of interface units cut off by air,
+                // with little storage) is retried with a shorter step, whose larger storage terms
+                // make the system better conditioned, and a new AMG setup; only when the step
+                // floor is reached does it stop the run.
+                Err(FlowError::Linalg(e @ (LinalgError::NoConvergence { .. } | LinalgError::NonFinite { .. } | LinalgError::Hypre { .. }))) => {
                     self.failed_solves += 1;
                     if self.dt * 0.5 < self.settings.min_time_step {
                         return Err(FlowError::Linalg(e));
@@ -345,29 +347,40 @@ impl DynamicFlow {
         // Void volume of each local unit at the end of the step [m^3].
         let nl = self.tp.net.units.len();
         let v1: Vec<f64> = (0..nl).map(|i| self.tp.net.units[i].volume + dt * zero(&src.deformation, i)).collect();
-        let sliver0: Vec<bool> = (0..nl).map(|i| self.tp.role[i] == Role::Free && v1[i] <= SLIVER * self.mean_volume).collect();
-        let mut k = self.conductances();
-        for (t, e) in self.tp.net.ends.iter().enumerate() {
-            if sliver0[e[0]] || sliver0[e[1]] {
-                k[t] = 0.0;
-            }
-        }
+        // Slivers: units that (nearly) close within the step. One in the system (not fixed) is
+        // closing: its row is that of a saturated unit whose water must fit in V1 at the end,
+        // sum k (p_i - p_j) = (W0 - V1) / dt - A, so the water it held is pushed into its
+        // neighbours; a fixed one (drained, held) keeps what fits in its volume, the rest truncated.
+        let sliver: Vec<bool> = (0..nl).map(|i| self.tp.role[i] == Role::Free && v1[i] <= SLIVER * self.mean_volume).collect();
+        let k = self.conductances();
         let (fixed, _held) = self.fixed_units(&k, comm);
         let net = &self.tp.net;
         let n = net.n_owned();
         let st = &self.tp.state;
-        // Slivers: units that (nearly) close within the step. They leave the system for the step,
-        // exchange no water, and keep what fits in their volume (the rest is truncated).
-        let sliver = sliver0;
         let v1: Vec<f64> = v1.iter().map(|&v| v.max(0.0)).collect();
-        let fixed: Vec<bool> = fixed.iter().zip(&sliver).map(|(&f, &s)| f || s).collect();
+        let mut conducts = vec![false; nl];
+        for (e, &kv) in net.ends.iter().zip(&k) {
+            if kv > 0.0 {
+                conducts[e[0]] = true;
+                conducts[e[1]] = true;
+            }
+        }
+        // Decided by each unit's owner (who sees all its throats) and shared with the halo.
+        let mut closing: Vec<f64> = (0..nl).map(|i| (i < n && sliver[i] && !fixed[i] && conducts[i]) as u8 as f64).collect();
+        net.refresh_halo(&mut closing, 1, comm);
+        let closing: Vec<bool> = closing.iter().map(|&c| c != 0.0).collect();
+        // A sliver that neither is fixed nor conducts has nowhere to put its water: fixed too.
+        let fixed: Vec<bool> = (0..nl).map(|i| fixed[i] || (sliver[i] && !closing[i])).collect();
         let pfix: Vec<f64> = (0..nl).map(|i| if fixed[i] { self.fixed_pressure(i, t1) } else { 0.0 }).collect();
         let s_min = self.settings.residual_saturation;
         let p_air = self.tp.p_air;
-        let interface = |i: usize| !fixed[i] && st.phase[i] == UnitPhase::Interface;
+        let interface = |i: usize| !fixed[i] && !closing[i] && st.phase[i] == UnitPhase::Interface;
         // The iterates: pressure of every local unit, saturation of the owned interface units.
         let mut p_m: Vec<f64> = (0..nl).map(|i| if fixed[i] { pfix[i] } else { st.pressure[i] }).collect();
         let mut s_m: Vec<f64> = st.saturation[..n].to_vec();
+        let mut free_rows = [(0..n).filter(|&i| !fixed[i]).count() as u64];
+        comm.sum_u64_in_place(&mut free_rows);
+        let free_rows = free_rows[0];
         let max_iter = if self.settings.time_step == TimeStepRule::Reference { 1 } else { self.settings.max_picard_iterations };
         let mut iterations = 0u32;
         let mut solve = None;
@@ -442,6 +455,8 @@ impl DynamicFlow {
                     let (d, a) = (zero(&src.deformation, i), zero(&src.absorption, i));
                     if interface(i) {
                         rhs[i] += -(v1[i] * s_m[i] - st.water[i]) / dt - a;
+                    } else if closing[i] {
+                        rhs[i] += -(v1[i] - st.water[i]) / dt - a;
                     } else {
                         rhs[i] += -d - a;
                     }
@@ -491,15 +506,22 @@ impl DynamicFlow {
             }
             let x0 = vec![0.0; n];
             let built = t_build.elapsed().as_secs_f64();
-            let (y, rep) = system.solve(&rhs, &x0)?;
-            let tot = &mut self.solver_totals;
-            tot.solves += 1;
-            tot.iterations += rep.solve.iterations as u64;
-            tot.setups += (!rep.solve.setup_reused) as u64;
-            tot.setup_s += rep.solve.setup_time_s;
-            tot.solve_s += rep.solve.solve_time_s;
-            tot.build_s += built;
-            solve = Some(rep);
+            // With every unit fixed (all drained, closed or held), nothing is unknown: no solve
+            // (an AMG setup on the identity fails).
+            let y = if free_rows == 0 {
+                x0
+            } else {
+                let (y, rep) = system.solve(&rhs, &x0)?;
+                let tot = &mut self.solver_totals;
+                tot.solves += 1;
+                tot.iterations += rep.solve.iterations as u64;
+                tot.setups += (!rep.solve.setup_reused) as u64;
+                tot.setup_s += rep.solve.setup_time_s;
+                tot.solve_s += rep.solve.solve_time_s;
+                tot.build_s += built;
+                solve = Some(rep);
+                y
+            };
             let mut p_next: Vec<f64> = (0..nl)
                 .map(|i| {
                     if i < n {
@@ -545,7 +567,6 @@ impl DynamicFlow {
         if !converged && max_iter > 1 {
             return Ok(Attempt::Rejected { shorter: 0.5 * dt, unit: u64::MAX, cause: RejectCause::Newton });
         }
-        let solve = solve.expect("at least one solve");
         let (w_new, out) = self.water_after(&p_new, &k, dt, src);
         // Step control on the owned units, reduced over ranks: the change of water over
         // max(V, V_mean) (a sliver unit may swing its whole range in one step, the implicit
@@ -657,12 +678,18 @@ impl DynamicFlow {
             }
             let v = v1[i];
             if sliver[i] {
-                let w0 = st.water[i] - dt * zero(&src.absorption, i);
-                let w = w0.clamp(0.0, v);
+                // A closing unit ends full at V1 (to the solver's residual); a fixed one keeps what fits.
+                let w0 = if closing[i] { w_new[i] } else { st.water[i] - dt * zero(&src.absorption, i) };
+                if closing[i] {
+                    st.pressure[i] = p_new[i];
+                }
+                let w = if closing[i] { v } else { w0.clamp(0.0, v) };
                 self.book.truncate(Truncation::Sliver, w0 - w);
                 st.water[i] = w;
                 st.saturation[i] = if v > 0.0 { w / v } else { 0.0 };
-                if st.saturation[i] <= s_min {
+                if closing[i] && v > 0.0 {
+                    st.phase[i] = UnitPhase::Saturated;
+                } else if st.saturation[i] <= s_min {
                     st.phase[i] = UnitPhase::Drained;
                 } else if st.phase[i] == UnitPhase::Saturated && w < v {
                     st.phase[i] = UnitPhase::Interface;
@@ -709,8 +736,12 @@ impl DynamicFlow {
                 }
                 UnitPhase::Interface => {
                     let s1 = w1 / v;
-                    // Full on its curve (or beyond, within the bound tolerance): saturated again.
-                    let full = laws[i].is_some_and(|l| s1 >= 1.0 || (s1 > 1.0 - bound_tol && p_air - p_new[i] <= l.pc(1.0)));
+                    // Full on its curve (or beyond, within the bound tolerance), or filling and
+                    // within the tolerance of full (where a step shortened to stop it inside the
+                    // bound leaves it; left open, the next step would overfill it and be redone):
+                    // saturated again.
+                    let filling = s1 > st.saturation[i];
+                    let full = laws[i].is_some_and(|l| s1 >= 1.0 || (s1 > 1.0 - bound_tol && (filling || p_air - p_new[i] <= l.pc(1.0))));
                     if full {
                         self.book.truncate(Truncation::Fill, w1 - v);
                         st.water[i] = v;
@@ -787,7 +818,7 @@ impl DynamicFlow {
             max_ds,
             max_mismatch: mismatch,
             iterations,
-            solve: Some(solve),
+            solve,
         }))
     }
 

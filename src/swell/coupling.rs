@@ -202,8 +202,8 @@ fn add<const K: usize>(to: &mut [f64; K], from: &[f64; K], f: f64) {
 /// cells (`new`: this rank's cells of its new owned units, in order), conservatively: a new cell
 /// that was an old cell (the same four vertices) takes that cell's load; the load of an old cell
 /// that is gone goes to its grains in proportion to their surface in it, and each grain gives what
-/// it collected to the new cells around it that were not old cells, in proportion to its surface
-/// in them. Only a grain with no such cell around it (it left the triangulation) passes its load
+/// it collected to the new cells around it that were not old cells, in proportion to its share of
+/// their void (each cell's void split among its grains by their surface in it). Only a grain with no such cell around it (it left the triangulation) passes its load
 /// to every new unmatched cell in proportion to volume (`pooled_water`). Returns the load of every
 /// new cell. `owns(id)` tells the grains this rank owns (collective).
 pub fn remap(old: &[OldCell], new: &[&CellRec], owns: &dyn Fn(u64) -> bool, comm: &Comm) -> Result<(Vec<[f64; LOAD_LEN]>, RemapReport), CouplingError> {
@@ -262,13 +262,24 @@ pub fn remap(old: &[OldCell], new: &[&CellRec], owns: &dyn Fn(u64) -> bool, comm
         }
     }
     let budget = sum_at_owners(&sorted(budget), owns, comm)?;
-    // The new unmatched cells' surfaces per grain.
+    // The new unmatched cells' void per grain: each cell's void shared among its grains by their
+    // surface in it. A grain's load goes out by that share, so a cell takes water in proportion
+    // to its void (the saturation around the grain carries over, where a share by surface would
+    // overfill the cells whose void is small for their surface); a cell with no void takes none.
+    let void_share = |c: &CellRec, j: usize| {
+        let total: f64 = (0..4).filter(|&k| c.radius[k] > 0.0).map(|k| grain_area(c, k)).sum();
+        if c.void_volume > 0.0 && total > 0.0 {
+            c.void_volume * grain_area(c, j) / total
+        } else {
+            0.0
+        }
+    };
     let mut surf: FxHashMap<u64, [f64; 1]> = FxHashMap::default();
     for (c, _) in new.iter().zip(&matched_new).filter(|(_, m)| !**m) {
         rep.new_unmatched += 1;
         for j in 0..4 {
             if c.radius[j] > 0.0 {
-                surf.entry(c.key[j]).or_insert([0.0])[0] += grain_area(c, j);
+                surf.entry(c.key[j]).or_insert([0.0])[0] += void_share(c, j);
             }
         }
     }
@@ -294,7 +305,7 @@ pub fn remap(old: &[OldCell], new: &[&CellRec], owns: &dyn Fn(u64) -> bool, comm
         for j in 0..4 {
             if c.radius[j] > 0.0 {
                 if let Some(r) = ratio.get(&c.key[j]) {
-                    add(&mut loads[k], r, grain_area(c, j));
+                    add(&mut loads[k], r, void_share(c, j));
                 }
             }
         }

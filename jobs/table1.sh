@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# The five scenes of Table 1 (issue 12), one after the other: one line per scene with its wall time,
+# why it ended and the figures of its summary.json, and the same as a Markdown table in
+# OUT/table1.md (docs/results.md quotes it).
+#   bash jobs/table1.sh [OUT_DIR] [GRAINS] [RUNS]
+#     OUT_DIR default out/table1-study; GRAINS default 3000: the dry packing of cases/dry-packing.toml
+#     (out/dry-packing/packing.txt, made if missing). Another count makes a dry packing of that many
+#     grains by the same protocol in a box scaled to it (the 10 mm cube times (GRAINS/3000)^(1/3)).
+#     RUNS default "1 2 3 4 5". Environment: RANKS (default 1) ranks per scene, BIN (default the
+#     release build) the binary.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${1:-out/table1-study}
+GRAINS=${2:-3000}
+RUNS=${3:-1 2 3 4 5}
+RANKS=${RANKS:-1}
+mkdir -p "$OUT"
+OUT=$(cd "$OUT" && pwd)
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMP_NUM_THREADS=1
+if [ -z "${BIN:-}" ]; then
+  cargo build --release --quiet
+  BIN=target/release/swell-hpc
+fi
+echo "machine: $(getconf _NPROCESSORS_ONLN) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs); $(date -u +%F); $GRAINS grains, $RANKS rank(s)"
+
+if [ "$GRAINS" = 3000 ]; then
+  PACK=$(pwd)/out/dry-packing/packing.txt
+  [ -f "$PACK" ] || mpirun -n 1 "$BIN" cases/dry-packing.toml > "$OUT/dry-packing.log" 2>&1
+else
+  side=$(python3 -c "print(f'{0.01 * ($GRAINS / 3000) ** (1 / 3):.6g}')")
+  sed -e "s/^count = 3000/count = $GRAINS/" -e "s|^size = .*|size = [$side, $side, $side]|" \
+      -e "s|^dir = .*|dir = \"$OUT/dry-packing\"|" cases/dry-packing.toml > "$OUT/dry-packing.toml"
+  mpirun -n 1 "$BIN" "$OUT/dry-packing.toml" > "$OUT/dry-packing.log" 2>&1
+  PACK=$OUT/dry-packing/packing.txt
+fi
+
+echo "| scene | wall [s] | end | absorption [g/g] | R/R0 | Sw | bed height [mm] | porosity | rebuilds | water balance | truncated (net, of initial) | DEM / geometry / rebuild / flow [s] |" > "$OUT/table1.md"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|" >> "$OUT/table1.md"
+for r in $RUNS; do
+  name=run$r
+  sed -e "s/^count = 3000/count = $GRAINS/" -e "s|path = \".*packing.txt\"|path = \"$PACK\"|" \
+      -e "s|^dir = .*|dir = \"$OUT/$name\"|" "cases/table1/$name.toml" > "$OUT/$name.toml"
+  /usr/bin/time -f "%e" -o "$OUT/$name.wall" mpirun --bind-to none -n "$RANKS" "$BIN" "$OUT/$name.toml" > "$OUT/$name.log" 2>&1 \
+    || { echo "$name failed: $(tail -1 "$OUT/$name.log")"; continue; }
+  python3 - "$OUT/$name/summary.json" "$name" "$(cat "$OUT/$name.wall")" "$OUT/table1.md" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1])); name = sys.argv[2]; wall = float(sys.argv[3])
+t = s.get("timers_s", {})
+split = "/".join(f"{t.get(k, 0.0):.1f}" for k in ["dem", "geometry", "retriangulation", "flow"])
+h0, h1 = 1e3 * s["bed_height_initial_m"], 1e3 * s["bed_height_final_m"]
+net = (s.get("truncated_removed_m3", 0.0) - s.get("truncated_added_m3", 0.0)) / s["initial_water_m3"]
+end = s.get("end_cause", s.get("end", "?"))
+print(f"{name}  wall {wall:7.1f} s  end: {end}  absorption {s['final_absorption_ratio']:.4f} g/g  R/R0 {s.get('final_mean_radius_ratio', 1.0):.4f}"
+      f"  Sw {s['final_saturation']:.4f}  bed {h0:.3f} -> {h1:.3f} mm  porosity {s.get('porosity_final', float('nan')):.4f}"
+      f"  rebuilds {s.get('retriangulations', 0)}  balance {s.get('water_balance_error', 0.0):.1e}  truncated {100 * net:.2f} %"
+      f"  DEM/geometry/rebuild/flow {split} s")
+with open(sys.argv[4], "a") as f:
+    f.write(f"| #{name[3:]} | {wall:.0f} | {end} | {s['final_absorption_ratio']:.3f} | {s.get('final_mean_radius_ratio', 1.0):.3f} | "
+            f"{s['final_saturation']:.3f} | {h0:.2f} -> {h1:.2f} | {s.get('porosity_final', float('nan')):.3f} | {s.get('retriangulations', 0)} | "
+            f"{s.get('water_balance_error', 0.0):.1e} | {100 * net:.2f} % | {split} |\n")
+PY
+done
+echo "table: $OUT/table1.md"
