@@ -254,11 +254,16 @@ impl DynamicFlow {
     /// Units of fixed pressure in this step: reservoirs, closed and drained units, and saturated
     /// clusters that touch neither a reservoir nor an interface unit (held). Local, owned and halo
     /// (collective).
-    fn fixed_units(&self, k: &[f64], comm: &Comm) -> (Vec<bool>, u64) {
+    fn fixed_units(&self, k: &[f64], sliver: &[bool], comm: &Comm) -> (Vec<bool>, u64) {
         let net = &self.tp.net;
         let st = &self.tp.state;
         let n = net.n_owned();
-        let sat_like = |i: usize| matches!(self.tp.role[i], Role::Reservoir(_)) || (self.tp.role[i] == Role::Free && st.phase[i] == UnitPhase::Saturated);
+        // A sliver that is not drained has a saturated unit's row (it closes, no storage): it
+        // belongs to the saturated clusters and anchors none.
+        let sat_like = |i: usize| {
+            matches!(self.tp.role[i], Role::Reservoir(_))
+                || (self.tp.role[i] == Role::Free && (st.phase[i] == UnitPhase::Saturated || (sliver[i] && st.phase[i] == UnitPhase::Interface)))
+        };
         let edges = net.edges(|t| k[t] > 0.0 && sat_like(net.ends[t][0]) && sat_like(net.ends[t][1]));
         let mut root = vec![false; n];
         for (i, r) in root.iter_mut().enumerate() {
@@ -267,7 +272,7 @@ impl DynamicFlow {
         for (t, e) in net.ends.iter().enumerate() {
             if k[t] > 0.0 {
                 for (x, y) in [(e[0], e[1]), (e[1], e[0])] {
-                    if x < n && sat_like(x) && st.phase[y] == UnitPhase::Interface && self.tp.role[y] == Role::Free {
+                    if x < n && sat_like(x) && !sat_like(y) && st.phase[y] == UnitPhase::Interface && self.tp.role[y] == Role::Free {
                         root[x] = true;
                     }
                 }
@@ -353,7 +358,7 @@ impl DynamicFlow {
         // neighbours; a fixed one (drained, held) keeps what fits in its volume, the rest truncated.
         let sliver: Vec<bool> = (0..nl).map(|i| self.tp.role[i] == Role::Free && v1[i] <= SLIVER * self.mean_volume).collect();
         let k = self.conductances();
-        let (fixed, _held) = self.fixed_units(&k, comm);
+        let (fixed, _held) = self.fixed_units(&k, &sliver, comm);
         let net = &self.tp.net;
         let n = net.n_owned();
         let st = &self.tp.state;

@@ -286,7 +286,6 @@ impl FlowStage {
         self.settings.dynamic.max_steps
     }
 
-    /// The dynamic model (the coupled step runs no other).
     /// The share of the initial pore water that the grains took [-]; `None` unless the dynamic
     /// model runs with grains that took some (collective: every rank calls it alike).
     pub fn water_used(&self, comm: &Comm) -> Option<f64> {
@@ -295,6 +294,7 @@ impl FlowStage {
         (absorbed > 0.0 && d.book.initial > 0.0).then(|| absorbed / d.book.initial)
     }
 
+    /// The dynamic model (the coupled step runs no other).
     pub fn dynamic(&self) -> &DynamicFlow {
         match &self.model {
             Model::Dynamic(d) => d,

@@ -203,9 +203,10 @@ fn add<const K: usize>(to: &mut [f64; K], from: &[f64; K], f: f64) {
 /// that was an old cell (the same four vertices) takes that cell's load; the load of an old cell
 /// that is gone goes to its grains in proportion to their surface in it, and each grain gives what
 /// it collected to the new cells around it that were not old cells, in proportion to its share of
-/// their void (each cell's void split among its grains by their surface in it). Only a grain with no such cell around it (it left the triangulation) passes its load
-/// to every new unmatched cell in proportion to volume (`pooled_water`). Returns the load of every
-/// new cell. `owns(id)` tells the grains this rank owns (collective).
+/// their void (each cell's void split among its grains by their surface in it); when those have
+/// no void, to all the new cells around it. Only a grain with no cell of void around it (it left
+/// the triangulation) passes its load to every new unmatched cell in proportion to volume
+/// (`pooled_water`). Returns the load of every new cell. `owns(id)` tells the grains this rank owns (collective).
 pub fn remap(old: &[OldCell], new: &[&CellRec], owns: &dyn Fn(u64) -> bool, comm: &Comm) -> Result<(Vec<[f64; LOAD_LEN]>, RemapReport), CouplingError> {
     // Every rank sees its neighbours' old cells: a new cell's old twin can be held one slab away.
     let mut buf = Vec::with_capacity(old.len() * OLD_LEN);
@@ -274,37 +275,44 @@ pub fn remap(old: &[OldCell], new: &[&CellRec], owns: &dyn Fn(u64) -> bool, comm
             0.0
         }
     };
-    let mut surf: FxHashMap<u64, [f64; 1]> = FxHashMap::default();
-    for (c, _) in new.iter().zip(&matched_new).filter(|(_, m)| !**m) {
-        rep.new_unmatched += 1;
+    // Per grain: its share of the void of the new unmatched cells, and of all new cells around it.
+    let mut surf: FxHashMap<u64, [f64; 2]> = FxHashMap::default();
+    for (c, &m) in new.iter().zip(&matched_new) {
+        rep.new_unmatched += !m as u64;
         for j in 0..4 {
             if c.radius[j] > 0.0 {
-                surf.entry(c.key[j]).or_insert([0.0])[0] += void_share(c, j);
+                let e = surf.entry(c.key[j]).or_insert([0.0; 2]);
+                e[1] += void_share(c, j);
+                if !m {
+                    e[0] += void_share(c, j);
+                }
             }
         }
     }
     let surf_tot = sum_at_owners(&sorted(surf), owns, comm)?;
-    let mut ratios = Vec::new();
+    // A grain's budget goes to the new unmatched cells around it; where those have no void, to all
+    // the new cells around it (so the water stays next to the grain); only a grain with no new
+    // cell of void around it (it left the triangulation) sends it to the pool.
+    let (mut to_new, mut to_any) = (Vec::new(), Vec::new());
     for (g, b) in sorted(budget) {
-        match surf_tot.get(&g) {
-            Some(s) if s[0] > 0.0 => {
-                let mut r = b;
-                for x in r.iter_mut() {
-                    *x /= s[0];
-                }
-                ratios.push((g, r));
+        let s = surf_tot.get(&g).copied().unwrap_or([0.0; 2]);
+        let (list, total) = if s[0] > 0.0 { (&mut to_new, s[0]) } else { (&mut to_any, s[1]) };
+        if total > 0.0 {
+            let mut r = b;
+            for x in r.iter_mut() {
+                *x /= total;
             }
-            _ => add(&mut pool, &b, 1.0),
+            list.push((g, r));
+        } else {
+            add(&mut pool, &b, 1.0);
         }
     }
-    let ratio = share_with_neighbours(&ratios, comm);
+    let (to_new, to_any) = (share_with_neighbours(&to_new, comm), share_with_neighbours(&to_any, comm));
     for (k, c) in new.iter().enumerate() {
-        if matched_new[k] {
-            continue;
-        }
         for j in 0..4 {
             if c.radius[j] > 0.0 {
-                if let Some(r) = ratio.get(&c.key[j]) {
+                let r = if matched_new[k] { None } else { to_new.get(&c.key[j]) };
+                if let Some(r) = r.or_else(|| to_any.get(&c.key[j])) {
                     add(&mut loads[k], r, void_share(c, j));
                 }
             }
