@@ -36,10 +36,20 @@ fi
 
 echo "| scene | wall [s] | end | absorption [g/g] | R/R0 | Sw | bed height [mm] | porosity | rebuilds | water balance | truncated (net, of initial) | DEM / geometry / rebuild / flow [s] |" > "$OUT/table1.md"
 echo "|---|---|---|---|---|---|---|---|---|---|---|---|" >> "$OUT/table1.md"
+# The free top plate keeps its 10 Pa and its mass per section: both scale with the section, which
+# goes as (GRAINS / 3000)^(2/3).
+AREA=$(python3 -c "print(f'{($GRAINS / 3000) ** (2 / 3):.6g}')")
 for r in $RUNS; do
   name=run$r
   sed -e "s/^count = 3000/count = $GRAINS/" -e "s|path = \".*packing.txt\"|path = \"$PACK\"|" \
-      -e "s|^dir = .*|dir = \"$OUT/$name\"|" "cases/table1/$name.toml" > "$OUT/$name.toml"
+      -e "s|^dir = .*|dir = \"$OUT/$name\"|" "cases/table1/$name.toml" \
+    | python3 -c "
+import re, sys
+f = float(sys.argv[1])
+t = sys.stdin.read()
+t = re.sub(r'mode = \"free\", mass = ([0-9.eE+-]+), load = ([0-9.eE+-]+)',
+           lambda m: f'mode = \"free\", mass = {float(m.group(1)) * f:.6g}, load = {float(m.group(2)) * f:.6g}', t)
+sys.stdout.write(t)" "$AREA" > "$OUT/$name.toml"
   /usr/bin/time -f "%e" -o "$OUT/$name.wall" mpirun --bind-to none -n "$RANKS" "$BIN" "$OUT/$name.toml" > "$OUT/$name.log" 2>&1 \
     || { echo "$name failed: $(tail -1 "$OUT/$name.log")"; continue; }
   python3 - "$OUT/$name/summary.json" "$name" "$(cat "$OUT/$name.wall")" "$OUT/table1.md" <<'PY'

@@ -215,7 +215,7 @@ fn unknown_keys_in_inline_tables_and_tagged_choices_are_refused() {
         (format!("{BASE}[box.walls]\nx_min = {{ mode = \"servo\" }}\n"), &["box.walls.x_min", "missing field `stress`"]),
         (with("dem", "damping = { model = \"none\", fraction = 0.3 }"), &["dem.damping", "unknown field `fraction`"]),
         (with("dem", "damping = { model = \"viscous\", fraction = 0.3 }"), &["dem.damping", "unknown field `fraction`"]),
-        (with("protocol.procedure", "kind = \"dynamics\"\nservo_gain = 0.5"), &["protocol.procedure", "unknown field `servo_gain`"]),
+        (with("protocol.procedure", "kind = \"dynamics\"\nstress_tolerance = 0.01"), &["protocol.procedure", "unknown field `stress_tolerance`"]),
         (with("protocol.procedure", "kind = \"compaction\"\nservo_gian = 0.5"), &["protocol.procedure.servo_gian", "unknown field"]),
     ];
     for (text, words) in cases {

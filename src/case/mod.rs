@@ -711,7 +711,14 @@ pub enum InitialSpec {
 #[serde(try_from = "tables::ProcedureTable", into = "tables::ProcedureTable")]
 pub enum ProtocolSpec {
     /// Plain DEM dynamics until `run.end_time` or `run.max_steps`.
-    Dynamics,
+    Dynamics {
+        /// Servo gain of any servo wall [-] (as for a compaction). Default 0.5.
+        servo_gain: f64,
+        /// Largest servo wall speed [m/s]. Default 0.02 m/s, as for a compaction. A servo wall that
+        /// stands for a free top over a swelling bed must be allowed to follow the bed: Table 1's
+        /// beds rise at up to about 0.1 m/s, and at 0.02 m/s the wall holds them down.
+        max_wall_speed: f64,
+    },
     /// Isotropic compaction by the servo walls to their target stress, until the stress is within
     /// `stress_tolerance` of the target and the unbalanced-force ratio below `unbalanced_tolerance`.
     Compaction {
@@ -760,7 +767,7 @@ pub struct ProtocolSection {
 
 impl Default for ProtocolSection {
     fn default() -> Self {
-        Self { initial: InitialSpec::Random, procedure: ProtocolSpec::Dynamics }
+        Self { initial: InitialSpec::Random, procedure: ProtocolSpec::Dynamics { servo_gain: default_gain(), max_wall_speed: default_speed() } }
     }
 }
 

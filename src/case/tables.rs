@@ -236,10 +236,11 @@ impl TryFrom<ProcedureTable> for ProtocolSpec {
                     ("compaction_friction_deg", t.compaction_friction_deg.is_some()),
                     ("target_porosity", t.target_porosity.is_some()),
                     ("check_interval", t.check_interval.is_some()),
-                    ("servo_gain", t.servo_gain.is_some()),
-                    ("max_wall_speed", t.max_wall_speed.is_some()),
                 ];
-                only("kind", "dynamics", &given, &["kind"]).map(|_| ProtocolSpec::Dynamics)
+                only("kind", "dynamics", &given, &["kind", "servo_gain", "max_wall_speed"]).map(|_| ProtocolSpec::Dynamics {
+                    servo_gain: t.servo_gain.unwrap_or(super::default_gain()),
+                    max_wall_speed: t.max_wall_speed.unwrap_or(super::default_speed()),
+                })
             }
             ProcedureKind::Compaction => Ok(ProtocolSpec::Compaction {
                 stress_tolerance: t.stress_tolerance.unwrap_or(super::default_tol()),
@@ -257,15 +258,15 @@ impl TryFrom<ProcedureTable> for ProtocolSpec {
 impl From<ProtocolSpec> for ProcedureTable {
     fn from(p: ProtocolSpec) -> Self {
         match p {
-            ProtocolSpec::Dynamics => ProcedureTable {
+            ProtocolSpec::Dynamics { servo_gain, max_wall_speed } => ProcedureTable {
                 kind: ProcedureKind::Dynamics,
                 stress_tolerance: None,
                 unbalanced_tolerance: None,
                 compaction_friction_deg: None,
                 target_porosity: None,
                 check_interval: None,
-                servo_gain: None,
-                max_wall_speed: None,
+                servo_gain: Some(servo_gain),
+                max_wall_speed: Some(max_wall_speed),
             },
             ProtocolSpec::Compaction {
                 stress_tolerance,

@@ -260,6 +260,11 @@ impl Case {
             }
         }
 
+        if let ProtocolSpec::Dynamics { servo_gain, max_wall_speed } = &self.protocol.procedure {
+            within("protocol.procedure.servo_gain", *servo_gain, *servo_gain > 0.0 && *servo_gain <= 1.0, "must be in (0, 1]")?;
+            positive("protocol.procedure.max_wall_speed", *max_wall_speed)?;
+        }
+
         if self.protocol.initial == InitialSpec::Random {
             if g.count == 0 || g.count > limits::MAX_GRAINS {
                 return Err(bad("grains.count", g.count, &format!("must be in [1, {}]", limits::MAX_GRAINS)));

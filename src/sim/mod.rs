@@ -879,10 +879,11 @@ fn keep_block(mut g: Grains, comm: &Comm) -> Grains {
     g
 }
 
-/// Servo settings of the case's protocol (defaults outside a compaction).
+/// Servo settings of the case's protocol.
 fn servo_settings(case: &Case) -> ServoSettings {
     match case.protocol.procedure {
-        ProtocolSpec::Compaction { servo_gain, max_wall_speed, .. } => ServoSettings { gain: servo_gain, max_speed: max_wall_speed },
-        ProtocolSpec::Dynamics => ServoSettings::default(),
+        ProtocolSpec::Compaction { servo_gain, max_wall_speed, .. } | ProtocolSpec::Dynamics { servo_gain, max_wall_speed } => {
+            ServoSettings { gain: servo_gain, max_speed: max_wall_speed }
+        }
     }
 }

@@ -44,7 +44,7 @@ impl Phase {
     /// The first phase of a procedure.
     pub fn first(p: &ProtocolSpec) -> Phase {
         match p {
-            ProtocolSpec::Dynamics => Phase::Dynamics,
+            ProtocolSpec::Dynamics { .. } => Phase::Dynamics,
             ProtocolSpec::Compaction { .. } => Phase::Compacting,
         }
     }
@@ -67,7 +67,7 @@ impl ProtocolStage {
             ProtocolSpec::Compaction { check_interval, stress_tolerance, unbalanced_tolerance, .. } => {
                 (check_interval, stress_tolerance, unbalanced_tolerance)
             }
-            ProtocolSpec::Dynamics => (u64::MAX, 0.0, 0.0),
+            ProtocolSpec::Dynamics { .. } => (u64::MAX, 0.0, 0.0),
         };
         Self { check_every, stress_tolerance, unbalanced_tolerance, phase_ends: Vec::new() }
     }

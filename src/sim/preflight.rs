@@ -335,10 +335,11 @@ fn check_loads(case: &Case, pop: &Population) -> Result<(), SimError> {
     if case.protocol.initial == InitialSpec::Random && g.initial_speed > v_max {
         return Err(bad("grains.initial_speed", g.initial_speed, format!("must be <= {v_max:e} m/s ({overlap}, E* = {e_star:e} Pa)")));
     }
-    if let ProtocolSpec::Compaction { max_wall_speed, .. } = case.protocol.procedure {
-        if max_wall_speed > v_max {
-            return Err(bad("protocol.procedure.max_wall_speed", max_wall_speed, format!("must be <= {v_max:e} m/s ({overlap})")));
-        }
+    // A servo wall moves in at its largest speed when it has no contact, in a compaction as in plain
+    // dynamics.
+    let (ProtocolSpec::Compaction { max_wall_speed, .. } | ProtocolSpec::Dynamics { max_wall_speed, .. }) = case.protocol.procedure;
+    if max_wall_speed > v_max {
+        return Err(bad("protocol.procedure.max_wall_speed", max_wall_speed, format!("must be <= {v_max:e} m/s ({overlap})")));
     }
     let gravity = case.dem.gravity;
     let g_norm = gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
