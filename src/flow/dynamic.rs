@@ -206,6 +206,12 @@ impl DynamicFlow {
         })
     }
 
+    /// Mean void volume of the units [m^3], the scale of the saturation-change bound: a unit's
+    /// change of saturation counts as Delta s V / max(V, V_mean).
+    pub fn mean_volume(&self) -> f64 {
+        self.mean_volume
+    }
+
     /// The pc(s) law of local unit i, with the frozen threshold pressure if asked.
     fn law(&self, i: usize) -> Option<crate::pore::shape::PcS> {
         self.tp.law[i].map(|mut l| {

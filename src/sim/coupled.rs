@@ -344,7 +344,9 @@ impl CoupledStage {
             let v = net.units[i].volume;
             let a = src.absorption.get(i).copied().unwrap_or(0.0);
             let dv = src.deformation.get(i).copied().unwrap_or(0.0);
-            let rate = (a + st.saturation[i] * dv).abs() / v.max(f64::MIN_POSITIVE);
+            // As the flow's own accuracy bound counts it: a unit smaller than the mean may swing
+            // further (its water is a small part of what moves).
+            let rate = (a + st.saturation[i] * dv).abs() / v.max(d.mean_volume()).max(f64::MIN_POSITIVE);
             if rate > 0.0 {
                 best = best.min(ds_max / rate);
             }
@@ -481,6 +483,7 @@ impl CoupledStage {
         self.remap.old_unmatched += rep.old_unmatched;
         self.remap.new_unmatched += rep.new_unmatched;
         self.remap.pooled_water += rep.pooled_water;
+        self.remap.pooled_from_wall_cells += rep.pooled_from_wall_cells;
         // The cells of the new owned units carry this interval's sinks (for the next rebuild, if
         // any, and the checks).
         self.cell_unit = new_cells.iter().map(|(_, u)| true_net.local(*u).expect("an owned unit")).collect();

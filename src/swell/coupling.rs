@@ -190,6 +190,8 @@ pub struct RemapReport {
     pub new_unmatched: u64,
     /// Water that found no new cell around its grains and was spread over every new cell [m^3].
     pub pooled_water: f64,
+    /// The part of `pooled_water` from old cells with no grain vertex (wall vertices only) [m^3].
+    pub pooled_from_wall_cells: f64,
 }
 
 fn add<const K: usize>(to: &mut [f64; K], from: &[f64; K], f: f64) {
@@ -206,7 +208,8 @@ fn add<const K: usize>(to: &mut [f64; K], from: &[f64; K], f: f64) {
 /// their void (each cell's void split among its grains by their surface in it); when those have
 /// no void, to all the new cells around it. Only a grain with no cell of void around it (it left
 /// the triangulation) passes its load to every new unmatched cell in proportion to volume
-/// (`pooled_water`). Returns the load of every new cell. `owns(id)` tells the grains this rank owns (collective).
+/// (`pooled_water`), and so does an old cell of wall vertices only. Returns the load of every new
+/// cell. `owns(id)` tells the grains this rank owns (collective).
 pub fn remap(old: &[OldCell], new: &[&CellRec], owns: &dyn Fn(u64) -> bool, comm: &Comm) -> Result<(Vec<[f64; LOAD_LEN]>, RemapReport), CouplingError> {
     // Every rank sees its neighbours' old cells: a new cell's old twin can be held one slab away.
     let mut buf = Vec::with_capacity(old.len() * OLD_LEN);
@@ -251,11 +254,14 @@ pub fn remap(old: &[OldCell], new: &[&CellRec], owns: &dyn Fn(u64) -> bool, comm
     // Old cells that are gone: their loads to their grains.
     let mut budget: FxHashMap<u64, [f64; LOAD_LEN]> = FxHashMap::default();
     let mut pool = [0.0; LOAD_LEN];
+    let mut wall_cells_water = 0.0;
     for (c, _) in old.iter().zip(&matched_old).filter(|(_, m)| !**m) {
         rep.old_unmatched += 1;
         let total: f64 = c.grain_weights().map(|(_, a)| a).sum();
         if !(total > 0.0) {
+            // A cell of wall vertices only (at the box's edges) has no grain to pass its load on.
             add(&mut pool, &c.load, 1.0);
+            wall_cells_water += c.load[load::WATER];
             continue;
         }
         for (g, a) in c.grain_weights() {
@@ -322,6 +328,9 @@ pub fn remap(old: &[OldCell], new: &[&CellRec], owns: &dyn Fn(u64) -> bool, comm
     let mut p = pool.to_vec();
     comm.sum_in_place(&mut p);
     rep.pooled_water = p[load::WATER];
+    let mut wc = [wall_cells_water];
+    comm.sum_in_place(&mut wc);
+    rep.pooled_from_wall_cells = wc[0];
     if p.iter().any(|&x| x != 0.0) {
         let mut nu = [rep.new_unmatched];
         comm.sum_u64_in_place(&mut nu);
