@@ -270,29 +270,11 @@ fn fmt_duration(s: f64) -> String {
 
 fn print_progress(p: &Progress) {
     let eta = p.eta.map_or("--:--:--".to_string(), fmt_duration);
-    if let (Some((sw, dt)), Some(used)) = (p.flow, p.water_used) {
-        eprintln!(
-            "step {:>9}  t = {:.4e} s  Sw {:.4}  water used {:5.1} %  dt {:.3e} s  elapsed {}  ETA {}",
-            p.step,
-            p.time,
-            sw,
-            100.0 * used,
-            dt,
-            fmt_duration(p.elapsed),
-            eta
-        );
-        return;
-    }
     if let Some((sw, dt)) = p.flow {
-        eprintln!(
-            "step {:>9}  t = {:.4e} s  Sw {:.4}  dt {:.3e} s  elapsed {}  ETA(end time) {}",
-            p.step,
-            p.time,
-            sw,
-            dt,
-            fmt_duration(p.elapsed),
-            eta
-        );
+        // A run that swells from its pores ends when the water is used up: its share, and an ETA
+        // from it (or from the end time, whichever is sooner).
+        let (used, label) = p.water_used.map_or((String::new(), "ETA(end time)"), |u| (format!("  water used {:5.1} %", 100.0 * u), "ETA"));
+        eprintln!("step {:>9}  t = {:.4e} s  Sw {:.4}{used}  dt {:.3e} s  elapsed {}  {label} {}", p.step, p.time, sw, dt, fmt_duration(p.elapsed), eta);
         return;
     }
     eprintln!(

@@ -501,9 +501,7 @@ impl FlowStage {
                 s.set("mean_flow_step_s", self.step_seconds / d.steps.max(1) as f64);
                 s.set("flow_simulated_time_s", d.time);
                 s.set("rejected_flow_steps", d.rejected);
-                let by: serde_json::Map<String, serde_json::Value> =
-                    crate::flow::dynamic::RejectCause::NAMES.iter().zip(d.rejected_by).map(|(n, c)| (n.to_string(), c.into())).collect();
-                s.set("rejected_flow_steps_by_cause", by);
+                s.set("rejected_flow_steps_by_cause", by_name(&crate::flow::dynamic::RejectCause::NAMES, d.rejected_by));
                 s.set("invasions", d.invasions);
                 s.set("imbibition_completions", d.fills);
                 s.set("drained_to_floor", d.drains);
@@ -512,9 +510,7 @@ impl FlowStage {
                 let [removed, added, absorbed] = d.book.other_totals(comm);
                 s.set("truncated_removed_m3", removed);
                 s.set("truncated_added_m3", added);
-                let by: serde_json::Map<String, serde_json::Value> =
-                    crate::flow::Truncation::NAMES.iter().zip(d.book.by_cause_total(comm)).map(|(n, v)| (n.to_string(), v.into())).collect();
-                s.set("truncated_by_cause_m3", by);
+                s.set("truncated_by_cause_m3", by_name(&crate::flow::Truncation::NAMES, d.book.by_cause_total(comm)));
                 s.set("absorbed_m3", absorbed);
                 s.set("initial_water_m3", d.book.initial);
                 s.set("linear_solver_totals", d.solver_totals);
@@ -541,4 +537,9 @@ impl FlowStage {
             }
         }
     }
+}
+
+/// A JSON object of `values` keyed by `names` (the breakdowns by cause of `summary.json`).
+fn by_name<T: Into<serde_json::Value>>(names: &[&str], values: impl IntoIterator<Item = T>) -> serde_json::Map<String, serde_json::Value> {
+    names.iter().zip(values).map(|(n, v)| (n.to_string(), v.into())).collect()
 }

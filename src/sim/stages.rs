@@ -238,7 +238,6 @@ impl ProgressStage {
         let (max_steps, end_time) = (sim.case.run.max_steps, sim.case.run.end_time.unwrap_or(f64::INFINITY));
         let left_steps = if flow.is_some() { f64::INFINITY } else { max_steps.saturating_sub(sim.step) as f64 };
         let eta = match flow_figures {
-            // A flow run: by simulated time, at the rate of simulated time so far.
             // A flow run: by simulated time, at the rate of simulated time so far; one that swells
             // from the pores ends when the water is used up, so also by the water used (linear, so
             // optimistic as f_w falls).

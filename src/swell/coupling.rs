@@ -325,12 +325,12 @@ pub fn remap(old: &[OldCell], new: &[&CellRec], owns: &dyn Fn(u64) -> bool, comm
         }
     }
     // The pool over the new unmatched cells (every new cell if none), by void volume.
+    // One reduction: the pool's loads, then the water of the wall-only cells in it.
     let mut p = pool.to_vec();
+    p.push(wall_cells_water);
     comm.sum_in_place(&mut p);
+    rep.pooled_from_wall_cells = p.pop().expect("pushed above");
     rep.pooled_water = p[load::WATER];
-    let mut wc = [wall_cells_water];
-    comm.sum_in_place(&mut wc);
-    rep.pooled_from_wall_cells = wc[0];
     if p.iter().any(|&x| x != 0.0) {
         let mut nu = [rep.new_unmatched];
         comm.sum_u64_in_place(&mut nu);
