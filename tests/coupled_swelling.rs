@@ -171,3 +171,52 @@ fn without_swelling_nothing_changes_and_the_run_ends() {
     assert!(s["end_cause"].as_str().unwrap().contains("nothing changes"), "{}", s["end_cause"]);
     assert!(s["physics"].to_string().contains("no swelling"));
 }
+
+#[test]
+fn a_coupled_run_restarts_from_its_checkpoint_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = case(dir.path(), "moving", 1_000_000, 5.0, 0.002);
+    // Checkpoints by simulated time; the shorter run's last one is before its end.
+    let text = std::fs::read_to_string(&full).unwrap() + "[checkpoint]\nsim_interval = 0.0005\nwall_interval_s = 0.0\n";
+    std::fs::write(&full, &text).unwrap();
+    let half = dir.path().join("half.toml");
+    std::fs::write(&half, text.replace("end_time = 0.002", "end_time = 0.0014")).unwrap();
+    let Some((ok, _, err)) = common::mpirun(2, &[full.to_str().unwrap(), "--out", dir.path().join("straight").to_str().unwrap()]) else {
+        eprintln!("no mpirun: skipped");
+        return;
+    };
+    assert!(ok, "{err}");
+    let part = dir.path().join("part");
+    let (ok, _, err) = common::mpirun(2, &[half.to_str().unwrap(), "--out", part.to_str().unwrap()]).unwrap();
+    assert!(ok, "{err}");
+    let ckpt = part.join("checkpoint.h5");
+    let keep = dir.path().join("keep.h5");
+    std::fs::copy(&ckpt, &keep).unwrap();
+    let (ok, _, err) = common::mpirun(2, &[full.to_str().unwrap(), "--out", part.to_str().unwrap(), "--restart", ckpt.to_str().unwrap()]).unwrap();
+    assert!(ok, "{err}");
+    let (s0, s1) = (summary(&dir.path().join("straight")), summary(&part));
+    check_balances(&s1);
+    assert!(s1["restarted_from"].is_string());
+    // The checkpoints' rebuilds are counted as such, in both runs alike.
+    assert!(s0["retriangulation_reasons"]["checkpoint"].as_u64().unwrap() >= 2, "{}", s0["retriangulation_reasons"]);
+    for k in ["final_absorption_ratio", "final_saturation", "bed_height_initial_m", "bed_height_final_m", "retriangulations", "water_balance_error", "absorbed_by_grains_m3", "coupled_intervals", "flow_steps"] {
+        assert_eq!(s0[k], s1[k], "{k} after the restart");
+    }
+    // The continued series equals the straight run's, row by row, bit for bit.
+    let (h0, h1) = (dir.path().join("straight").join("moving.h5"), part.join("moving.h5"));
+    for name in ["time", "absorption_ratio", "saturation", "bed_height", "water_volume", "truncated_removed"] {
+        assert_eq!(series(&h0, name), series(&h1, name), "coupled_series/{name}");
+    }
+    // The 2-rank checkpoint continued on 1 rank: the same water books, curves close.
+    let other = dir.path().join("other");
+    run_restart(&full, &other, &keep);
+    let s2 = summary(&other);
+    check_balances(&s2);
+    let q = (s0["final_absorption_ratio"].as_f64().unwrap(), s2["final_absorption_ratio"].as_f64().unwrap());
+    assert!((q.0 - q.1).abs() <= 0.01 * q.0, "final absorption {q:?}");
+}
+
+fn run_restart(case: &std::path::Path, out: &std::path::Path, ckpt: &std::path::Path) {
+    let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--restart", ckpt.to_str().unwrap()]);
+    assert!(ok, "{err}");
+}

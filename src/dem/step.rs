@@ -285,6 +285,13 @@ impl DemPipeline {
         Ok(report)
     }
 
+    /// Sends every grain to the rank of its slab, with its ghosts and the neighbour list, without
+    /// evaluating forces (after a restart, whose forces are in the checkpoint; the next step
+    /// rebuilds again). Collective.
+    pub fn distribute(&mut self, g: &mut Grains, c: &mut Contacts, w: &Walls, p: &DemParams, comm: &Comm) -> Result<(), DemError> {
+        self.rebuild_all(g, c, w, p, comm)
+    }
+
     /// Histories out, migration (and re-balance), ghosts in, neighbour list. Collective.
     fn rebuild_all(&mut self, g: &mut Grains, c: &mut Contacts, w: &Walls, p: &DemParams, comm: &Comm) -> Result<(), DemError> {
         let t = Instant::now();

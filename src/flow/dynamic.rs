@@ -1000,6 +1000,23 @@ impl DynamicFlow {
         Ok(())
     }
 
+    /// Takes the clock, the step control, the counters and the water book of `o` (the run's flow,
+    /// when this one is its copy on other units).
+    pub fn copy_counters(&mut self, o: &DynamicFlow) {
+        self.time = o.time;
+        self.dt = o.dt;
+        self.steps = o.steps;
+        self.rejected = o.rejected;
+        self.rejected_by = o.rejected_by;
+        self.invasions = o.invasions;
+        self.fills = o.fills;
+        self.drains = o.drains;
+        self.picard_iterations = o.picard_iterations;
+        self.failed_solves = o.failed_solves;
+        self.desaturated_held = o.desaturated_held;
+        self.book = o.book.clone();
+    }
+
     /// The pressure a unit's state puts on its curve, for a unit with an interface \[Pa\].
     pub fn curve_pressure(&self, i: usize, s: f64) -> Option<f64> {
         self.law(i).map(|l| self.tp.p_air - l.pc(s.max(self.settings.residual_saturation)))

@@ -51,6 +51,13 @@ pub struct Meta {
     /// Hash and canonical JSON of the physics keys of the case that wrote the checkpoint.
     pub fingerprint: u64,
     pub physics: String,
+    /// The slab boundaries of the writing run (`par::slab::Slabs::bounds`; empty if it had none) \[m\]:
+    /// a restart on as many ranks cuts the bed where the run did, so that its pore units and
+    /// pressure systems are split over the ranks alike.
+    pub slab_bounds: Vec<f64>,
+    /// The DEM time step of the writing run \[s\] (set at its start from the smallest grain, which
+    /// a swelling bed outgrows; 0 in checkpoints before it was kept).
+    pub time_step: f64,
 }
 
 /// What a restart reads: this rank's block of the grains, and the histories that involve them.
@@ -142,6 +149,13 @@ fn write_content(f: &hdf5::File, tmp: &Path, g: &Grains, c: &Contacts, meta: &Me
         }
         f.new_attr::<f64>().create("time").map_err(&h)?.write_scalar(&meta.time).map_err(&h)?;
         f.new_attr::<f64>().create("friction").map_err(&h)?.write_scalar(&meta.friction).map_err(&h)?;
+        f.new_attr::<f64>().create("time_step").map_err(&h)?.write_scalar(&meta.time_step).map_err(&h)?;
+        if !meta.slab_bounds.is_empty() {
+            let ds = f.new_dataset::<f64>().shape(meta.slab_bounds.len()).create("slab_bounds").map_err(&h)?;
+            if comm.is_root() {
+                ds.write(&meta.slab_bounds).map_err(&h)?;
+            }
+        }
         let walls: Vec<f64> = meta.walls.iter().flatten().copied().collect();
         let ds = f.new_dataset::<f64>().shape((4, 6)).create("walls").map_err(&h)?;
         if comm.is_root() {
@@ -293,6 +307,11 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
         walls,
         fingerprint: au("fingerprint")?,
         physics: String::from_utf8_lossy(&f.dataset("case_physics").map_err(&h)?.read_raw::<u8>().map_err(&h)?).into_owned(),
+        time_step: af("time_step").unwrap_or(0.0),
+        slab_bounds: match f.dataset("slab_bounds") {
+            Ok(ds) => ds.read_raw().map_err(&h)?,
+            Err(_) => Vec::new(),
+        },
     };
     let gr = f.group("grains").map_err(&h)?;
     let ids: Vec<u64> = gr.dataset("id").map_err(&h)?.read_raw().map_err(&h)?;

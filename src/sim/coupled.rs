@@ -45,6 +45,22 @@ pub const SERIES: &str = "coupled_series";
 /// water is used up.
 const USED_UP: f64 = 1e-6;
 
+/// Why the triangulation was rebuilt: the kept one's staleness ([`crate::pore::Stale`]), or a
+/// checkpoint (which holds the state on a new triangulation, the one a restart builds).
+pub const REBUILD_REASONS: [&str; 6] = ["inverted", "non_regular", "grain_lost", "uncertified", "cross_check", "checkpoint"];
+const CHECKPOINT_REASON: usize = 5;
+
+fn reason_index(s: &crate::pore::Stale) -> usize {
+    use crate::pore::Stale;
+    match s {
+        Stale::Inverted(_) => 0,
+        Stale::NonRegular(_) => 1,
+        Stale::GrainLost(_) => 2,
+        Stale::Uncertified(_) => 3,
+        Stale::CrossCheck(_) => 4,
+    }
+}
+
 fn setup(e: impl std::fmt::Display) -> SimError {
     SimError::Setup(e.to_string())
 }
@@ -65,8 +81,8 @@ pub struct CoupledStage {
     pub intervals: u64,
     pub retriangulations: u64,
     pub remap: RemapReport,
-    /// Why each rebuild was needed (the kept triangulation's staleness), in order.
-    stale_reasons: Vec<String>,
+    /// Rebuilds by why they were needed, indexed as [`REBUILD_REASONS`].
+    rebuilds_by: [u64; 6],
     /// Water the owned grains took in since the start [m^3] (their volume increase).
     absorbed_by_grains: ExactSum,
     /// The next interval's bound from the rates of the last one \[s\].
@@ -89,15 +105,11 @@ pub struct CoupledStage {
 }
 
 impl CoupledStage {
-    pub fn new(sim: &Simulation) -> Result<Self, SimError> {
+    /// The stage at the start of the run, or with the counters of the checkpoint a restart reads
+    /// (its flow state went into `flow`; `growth` takes the bed's initial height).
+    pub fn new(sim: &Simulation, growth: &mut GrowthStage, comm: &Comm) -> Result<Self, SimError> {
         let sw = sim.case.swelling.as_ref().expect("a coupled scene has [swelling]");
-        if sim.restarted.is_some() {
-            return Err(setup(
-                "restart of a coupled swelling run (swelling.wetting = \"pores\") is not available yet: the pore units of the \
-                 checkpoint cannot be rebuilt exactly (see docs/method.md §10.4); rerun from the start",
-            ));
-        }
-        Ok(Self {
+        let mut c = Self {
             surfaces: Vec::new(),
             cell_unit: Vec::new(),
             interval: 0.0,
@@ -107,7 +119,7 @@ impl CoupledStage {
             intervals: 0,
             retriangulations: 0,
             remap: RemapReport::default(),
-            stale_reasons: Vec::new(),
+            rebuilds_by: [0; 6],
             absorbed_by_grains: ExactSum::new(),
             rate_bound: f64::INFINITY,
             dem: sim.case.run.max_steps > 0,
@@ -118,7 +130,12 @@ impl CoupledStage {
             overlap_excess_max: 0.0,
             end_reason: None,
             pending: None,
-        })
+        };
+        if let Some(r) = &sim.restarted {
+            let b = r.flow.as_ref().ok_or_else(|| setup(format!("checkpoint {} holds no flow state", r.checkpoint.display())))?;
+            c.restore(b, growth, comm).map_err(|what| crate::io::IoError::file(&r.checkpoint, what))?;
+        }
+        Ok(c)
     }
 
     /// Whether the grains move (the scene has a DEM stage).
@@ -247,8 +264,7 @@ impl CoupledStage {
         let t_geo = Instant::now();
         self.sinks(sim, growth, comm)?;
         let dt_c = self.interval;
-        let g = &sim.grains;
-        let pts: Vec<GrainPoint> = (0..g.owned).map(|i| GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] }).collect();
+        let pts = grain_points(sim);
         let stale = flow.pores.update_geometry(&pts, &sim.walls.position, comm)?;
         // Start volumes, water and sinks on the units the flow steps on.
         let src = match stale {
@@ -269,7 +285,7 @@ impl CoupledStage {
                 (Sources { deformation, absorption }, new_net)
             }
             Some(why) => {
-                self.stale_reasons.push(format!("{why:?}"));
+                self.rebuilds_by[reason_index(&why)] += 1;
                 let t = Instant::now();
                 let r = self.rebuild(sim, flow, &pts, dt_c, comm)?;
                 sim.timers.add(StageId::Retriangulation, t.elapsed().as_secs_f64());
@@ -379,116 +395,170 @@ impl CoupledStage {
     /// A new triangulation at the grains' current positions and radii, the start-of-interval
     /// water, volumes and sinks remapped onto its units, the flow put on them (collective).
     fn rebuild(&mut self, sim: &Simulation, flow: &mut FlowStage, pts: &[GrainPoint], dt_c: f64, comm: &Comm) -> Result<(Sources, FlowNetwork), SimError> {
-        let d = flow.dynamic();
-        let (net, st) = (&d.tp.net, &d.tp.state);
-        // The old cells' loads: each unit's water split over its cells by volume.
-        let cells: Vec<(&CellRec, u64)> = flow.pores.cells_of_owned_units().collect();
-        let mut unit_void = vec![0.0; net.n_owned()];
-        for (k, (c, _)) in cells.iter().enumerate() {
-            unit_void[self.cell_unit[k]] += c.void_volume;
-        }
-        let mut w_before = [ExactSum::new()];
-        for &w in &st.water[..net.n_owned()] {
-            w_before[0].add(w);
-        }
-        let old: Vec<OldCell> = cells
-            .iter()
-            .enumerate()
-            .map(|(k, (c, _))| {
-                let i = self.cell_unit[k];
-                let share = if unit_void[i] > 0.0 { c.void_volume / unit_void[i] } else { 0.0 };
-                let mut l = [0.0; LOAD_LEN];
-                l[load::WATER] = st.water[i] * share;
-                l[load::VOLUME] = c.void_volume;
-                l[load::SINK] = self.cell_sink[k];
-                l[load::PRESSURE_VOLUME] = st.pressure[i] * c.void_volume.max(0.0);
-                l[load::INTERFACE] = (st.phase[i] == UnitPhase::Interface) as u8 as f64;
-                l[load::DRAINED] = (st.phase[i] == UnitPhase::Drained) as u8 as f64;
-                l[load::ALL] = 1.0;
-                OldCell { key: c.key, radius: c.radius, omega: c.omega, load: l }
-            })
-            .collect();
-        let ps = sim.case.pores.clone().expect("a coupled scene has [pores]");
-        let slabs = sim.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(sim.case.dem.slab_axis.index()));
-        let pores = super::with_halo_hint(&ps, |ps| PoreState::build(pts, &sim.walls.position, &slabs, ps, comm))?;
-        let new_cells: Vec<(CellRec, u64)> = pores.cells_of_owned_units().map(|(c, u)| (*c, u)).collect();
-        let refs: Vec<&CellRec> = new_cells.iter().map(|(c, _)| c).collect();
-        let owned = Self::owned_ids(sim);
-        let (loads, rep) = coupling::remap(&old, &refs, &|id| owned.contains_key(&id), comm).map_err(setup)?;
-        // Unit loads.
-        let true_net = FlowNetwork::new(&pores.assembly, comm);
-        let n_own = true_net.n_owned();
-        let mut ul = vec![[0.0; LOAD_LEN]; n_own];
-        for ((_, u), l) in new_cells.iter().zip(&loads) {
-            let i = true_net.local(*u).expect("an owned unit");
-            for q in 0..LOAD_LEN {
-                ul[i][q] += l[q];
-            }
-        }
-        let nl = true_net.units.len();
-        let mut v0: Vec<f64> = (0..nl).map(|i| if i < n_own { ul[i][load::VOLUME] } else { 0.0 }).collect();
-        true_net.refresh_halo(&mut v0, 1, comm);
-        let mut start_net = true_net.clone();
-        for (u, &v) in start_net.units.iter_mut().zip(&v0) {
+        let r = remap_onto_new(sim, flow, pts, &self.cell_unit, &self.cell_sink, comm)?;
+        let nl = r.true_net.units.len();
+        let n_own = r.true_net.n_owned();
+        let mut start_net = r.true_net.clone();
+        for (u, &v) in start_net.units.iter_mut().zip(&r.v0) {
             u.volume = v;
         }
-        let s_min = d.settings.residual_saturation;
-        let mut state = UnitState { pressure: vec![0.0; nl], saturation: vec![0.0; nl], water: vec![0.0; nl], phase: vec![UnitPhase::Saturated; nl] };
-        for i in 0..n_own {
-            let l = &ul[i];
-            let v = l[load::VOLUME];
-            let mut w = l[load::WATER];
-            let s = if v > 0.0 { w / v } else { 0.0 };
-            let phase = if l[load::INTERFACE] == 0.0 && l[load::DRAINED] == 0.0 {
-                UnitPhase::Saturated
-            } else if l[load::DRAINED] == l[load::ALL] {
-                UnitPhase::Drained
-            } else if s >= 1.0 - 1e-12 {
-                UnitPhase::Saturated
-            } else if s <= s_min {
-                UnitPhase::Drained
-            } else {
-                UnitPhase::Interface
-            };
-            if phase == UnitPhase::Saturated && v > 0.0 {
-                w = v;
-            }
-            state.water[i] = w;
-            state.saturation[i] = if v > 0.0 { w / v } else { 0.0 };
-            state.phase[i] = phase;
-            state.pressure[i] = if v > 0.0 { l[load::PRESSURE_VOLUME] / v } else { 0.0 };
-        }
-        // The remap's own round-off, booked so that the balance stays exact.
-        let mut w_after = [ExactSum::new()];
-        for &w in &state.water[..n_own] {
-            w_after[0].add(w);
-        }
-        comm.sum_exact(&mut w_before);
-        comm.sum_exact(&mut w_after);
-        let diff = w_before[0].value() - w_after[0].value();
         let d = flow.dynamic_mut();
         if comm.is_root() {
-            d.book.truncate(Truncation::Geometry, diff);
+            d.book.truncate(Truncation::Geometry, r.diff);
         }
-        d.set_network(start_net, state, true, comm)?;
+        d.set_network(start_net, r.state, true, comm)?;
         d.tp.state.refresh_halo(&d.tp.net, comm);
         settle_phases(d, comm);
         // Sources on the new units.
-        let deformation: Vec<f64> = (0..nl).map(|i| (true_net.units[i].volume - v0[i]) / dt_c).collect();
-        let absorption: Vec<f64> = (0..n_own).map(|i| ul[i][load::SINK] / dt_c).collect();
-        flow.pores = pores;
+        let deformation: Vec<f64> = (0..nl).map(|i| (r.true_net.units[i].volume - r.v0[i]) / dt_c).collect();
+        let absorption: Vec<f64> = (0..n_own).map(|i| r.unit_sink[i] / dt_c).collect();
+        flow.pores = r.pores;
         flow.units_rebuilt = true;
+        self.count_rebuild(&r.report);
+        // The cells of the new owned units carry this interval's sinks (for the next rebuild, if
+        // any, and the checks).
+        self.cell_unit = r.cell_unit;
+        self.cell_sink = r.cell_sink;
+        Ok((Sources { deformation, absorption }, r.true_net))
+    }
+
+    fn count_rebuild(&mut self, rep: &RemapReport) {
         self.retriangulations += 1;
         self.remap.matched_cells += rep.matched_cells;
         self.remap.old_unmatched += rep.old_unmatched;
         self.remap.new_unmatched += rep.new_unmatched;
         self.remap.pooled_water += rep.pooled_water;
         self.remap.pooled_from_wall_cells += rep.pooled_from_wall_cells;
-        // The cells of the new owned units carry this interval's sinks (for the next rebuild, if
-        // any, and the checks).
-        self.cell_unit = new_cells.iter().map(|(_, u)| true_net.local(*u).expect("an owned unit")).collect();
-        self.cell_sink = loads.iter().map(|l| l[load::SINK]).collect();
-        Ok((Sources { deformation, absorption }, true_net))
+    }
+
+    /// The current state moved onto a new triangulation of the grains where they are: a rebuild
+    /// over no time, with no sinks. A restart builds that triangulation from the checkpoint's
+    /// grains, so a checkpoint holds the state on it (collective).
+    fn remap_at_rest(sim: &Simulation, flow: &FlowStage, comm: &Comm) -> Result<Remapped, SimError> {
+        let net = &flow.dynamic().tp.net;
+        let cell_unit: Vec<usize> = flow.pores.cells_of_owned_units().map(|(_, u)| net.local(u).expect("an owned unit is in the network")).collect();
+        let sinks = vec![0.0; cell_unit.len()];
+        remap_onto_new(sim, flow, &grain_points(sim), &cell_unit, &sinks, comm)
+    }
+
+    /// The flow's state moved onto a new triangulation of the grains where they are: the run
+    /// continues on it as a restart from a checkpoint here does (collective).
+    fn rebuild_at_rest(&mut self, sim: &Simulation, flow: &mut FlowStage, comm: &Comm) -> Result<(), SimError> {
+        let r = Self::remap_at_rest(sim, flow, comm)?;
+        let d = flow.dynamic_mut();
+        if comm.is_root() {
+            d.book.truncate(Truncation::Geometry, r.diff);
+        }
+        d.set_network(r.true_net, r.state, true, comm)?;
+        d.tp.state.refresh_halo(&d.tp.net, comm);
+        settle_phases(d, comm);
+        flow.pores = r.pores;
+        flow.units_rebuilt = true;
+        self.count_rebuild(&r.report);
+        self.rebuilds_by[CHECKPOINT_REASON] += 1;
+        Ok(())
+    }
+
+    /// The flow block of a checkpoint of the coupled run: the flow's state on the triangulation a
+    /// restart builds (see [`Self::remap_at_rest`]), and this stage's counters. With `live` (a
+    /// checkpoint of the case's schedule, or a stop) the run itself moves onto that triangulation,
+    /// so a restart continues it bit for bit; otherwise (a checkpoint by wall-clock time) the run
+    /// keeps its own, so its result does not depend on the machine's speed, and a restart from
+    /// that checkpoint continues from the same water moved onto the new units (collective).
+    pub fn checkpoint_block(
+        &mut self,
+        sim: &Simulation,
+        growth: &GrowthStage,
+        flow: &mut FlowStage,
+        live: bool,
+        comm: &Comm,
+    ) -> Result<crate::io::checkpoint::FlowBlock, SimError> {
+        let mut b = if live {
+            self.rebuild_at_rest(sim, flow, comm)?;
+            flow.checkpoint_block(comm)
+        } else {
+            let r = Self::remap_at_rest(sim, flow, comm)?;
+            let f = sim.case.flow.as_ref().expect("a coupled scene has [flow]");
+            let gamma = sim.case.pores.as_ref().expect("and [pores]").surface_tension;
+            let mut d = crate::flow::DynamicFlow::new(r.true_net.clone(), f, gamma, comm)?;
+            d.copy_counters(flow.dynamic());
+            if comm.is_root() {
+                d.book.truncate(Truncation::Geometry, r.diff);
+            }
+            d.set_network(r.true_net, r.state, true, comm)?;
+            d.tp.state.refresh_halo(&d.tp.net, comm);
+            settle_phases(&mut d, comm);
+            let mut b = flow.block_of(&r.pores.assembly, &d.tp, Some(&d), comm);
+            // The copy's rebuild is counted in the checkpoint only.
+            let mut me = self.counters();
+            me.count_rebuild(&r.report);
+            me.rebuilds_by[CHECKPOINT_REASON] += 1;
+            me.put(&mut b, growth, comm);
+            return Ok(b);
+        };
+        self.put(&mut b, growth, comm);
+        Ok(b)
+    }
+
+    /// The stage's counters alone (for a checkpoint's copy).
+    fn counters(&self) -> Self {
+        Self {
+            surfaces: Vec::new(),
+            cell_unit: Vec::new(),
+            cell_sink: Vec::new(),
+            pending: None,
+            absorbed_by_grains: self.absorbed_by_grains.clone(),
+            end_reason: self.end_reason.clone(),
+            ..*self
+        }
+    }
+
+    /// This stage's counters into a checkpoint's flow block (collective: the grains' absorbed
+    /// water is reduced over ranks).
+    fn put(&self, b: &mut crate::io::checkpoint::FlowBlock, growth: &GrowthStage, comm: &Comm) {
+        let mut all = [self.absorbed_by_grains.clone()];
+        comm.sum_exact(&mut all);
+        b.sums.push(("coupled_absorbed_by_grains".into(), all[0].to_limbs().to_vec()));
+        let r = &self.remap;
+        b.scalars.extend([
+            ("coupled_rate_bound".into(), self.rate_bound),
+            ("coupled_intervals".into(), self.intervals as f64),
+            ("coupled_retriangulations".into(), self.retriangulations as f64),
+            ("coupled_remap_matched_cells".into(), r.matched_cells as f64),
+            ("coupled_remap_old_unmatched".into(), r.old_unmatched as f64),
+            ("coupled_remap_new_unmatched".into(), r.new_unmatched as f64),
+            ("coupled_remap_pooled_water".into(), r.pooled_water),
+            ("coupled_remap_pooled_from_wall_cells".into(), r.pooled_from_wall_cells),
+            ("coupled_grain_balance_max".into(), self.grain_balance_max),
+            ("coupled_overlap_excess_max".into(), self.overlap_excess_max),
+            ("coupled_bed_height_initial".into(), growth.bed_height_initial),
+        ]);
+        b.scalars.extend(REBUILD_REASONS.iter().zip(self.rebuilds_by).map(|(n, c)| (format!("coupled_rebuilds_{n}"), c as f64)));
+    }
+
+    /// The counters of a checkpoint's flow block `b` (a restart; see [`Self::put`]).
+    fn restore(&mut self, b: &crate::io::checkpoint::FlowBlock, growth: &mut GrowthStage, comm: &Comm) -> Result<(), String> {
+        let sc = |n: &str| b.scalar(n).ok_or_else(|| format!("checkpoint flow block without `{n}` (written by a run that was not coupled?)"));
+        if comm.is_root() {
+            self.absorbed_by_grains = b.sum("coupled_absorbed_by_grains").ok_or("checkpoint flow block without `coupled_absorbed_by_grains`")?;
+        }
+        self.rate_bound = sc("coupled_rate_bound")?;
+        self.intervals = sc("coupled_intervals")? as u64;
+        self.retriangulations = sc("coupled_retriangulations")? as u64;
+        self.remap = RemapReport {
+            matched_cells: sc("coupled_remap_matched_cells")? as u64,
+            old_unmatched: sc("coupled_remap_old_unmatched")? as u64,
+            new_unmatched: sc("coupled_remap_new_unmatched")? as u64,
+            pooled_water: sc("coupled_remap_pooled_water")?,
+            pooled_from_wall_cells: sc("coupled_remap_pooled_from_wall_cells")?,
+        };
+        self.grain_balance_max = sc("coupled_grain_balance_max")?;
+        self.overlap_excess_max = sc("coupled_overlap_excess_max")?;
+        growth.bed_height_initial = sc("coupled_bed_height_initial")?;
+        for (c, n) in self.rebuilds_by.iter_mut().zip(REBUILD_REASONS) {
+            *c = sc(&format!("coupled_rebuilds_{n}"))? as u64;
+        }
+        Ok(())
     }
 
     /// One row of the coupled time series (collective).
@@ -538,7 +608,8 @@ impl CoupledStage {
         s.set("overlap_excess_max_relative", self.overlap_excess_max);
         s.set("absorbed_by_grains_m3", all[0].value());
         s.set("remap", self.remap);
-        s.set("retriangulation_reasons", &self.stale_reasons);
+        let by: serde_json::Map<String, serde_json::Value> = REBUILD_REASONS.iter().zip(self.rebuilds_by).map(|(n, c)| (n.to_string(), c.into())).collect();
+        s.set("retriangulation_reasons", by);
         s.set("desaturated_held_units", flow.dynamic().desaturated_held);
         s.set("final_wetted_area_fraction", self.wetted_area_fraction);
         s.set("porosity_final", flow.pores.assembly.checks.porosity_from_cells());
@@ -546,6 +617,125 @@ impl CoupledStage {
             s.set("end_cause", r.as_str());
         }
     }
+}
+
+/// The grains this rank owns, as the pore assembly takes them.
+fn grain_points(sim: &Simulation) -> Vec<GrainPoint> {
+    let g = &sim.grains;
+    (0..g.owned).map(|i| GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] }).collect()
+}
+
+/// A new triangulation with the state of the old one moved onto it.
+struct Remapped {
+    pores: PoreState,
+    /// The flow network of the new units, with their true volumes.
+    true_net: FlowNetwork,
+    /// The old void volume moved onto each local new unit (owned, then halo) [m^3].
+    v0: Vec<f64>,
+    /// The state on the new units, on the volumes `v0` (owned units; the halo is refreshed by the
+    /// caller).
+    state: UnitState,
+    /// Water before minus water after, over all ranks (the remap's round-off) [m^3].
+    diff: f64,
+    /// Per owned new unit, the sink moved onto it [m^3].
+    unit_sink: Vec<f64>,
+    /// Per cell of the owned new units, its unit (local index) and its sink [m^3].
+    cell_unit: Vec<usize>,
+    cell_sink: Vec<f64>,
+    report: RemapReport,
+}
+
+/// The water, volumes and sinks of the flow's units (over their cells: `cell_unit` and
+/// `cell_sink` per cell of the owned units, in order) moved onto a new triangulation of `pts`
+/// (collective).
+fn remap_onto_new(sim: &Simulation, flow: &FlowStage, pts: &[GrainPoint], cell_unit: &[usize], cell_sink: &[f64], comm: &Comm) -> Result<Remapped, SimError> {
+    let d = flow.dynamic();
+    let (net, st) = (&d.tp.net, &d.tp.state);
+    // The old cells' loads: each unit's water split over its cells by volume.
+    let cells: Vec<(&CellRec, u64)> = flow.pores.cells_of_owned_units().collect();
+    let mut unit_void = vec![0.0; net.n_owned()];
+    for (k, (c, _)) in cells.iter().enumerate() {
+        unit_void[cell_unit[k]] += c.void_volume;
+    }
+    let mut w_before = [ExactSum::new()];
+    for &w in &st.water[..net.n_owned()] {
+        w_before[0].add(w);
+    }
+    let old: Vec<OldCell> = cells
+        .iter()
+        .enumerate()
+        .map(|(k, (c, _))| {
+            let i = cell_unit[k];
+            let share = if unit_void[i] > 0.0 { c.void_volume / unit_void[i] } else { 0.0 };
+            let mut l = [0.0; LOAD_LEN];
+            l[load::WATER] = st.water[i] * share;
+            l[load::VOLUME] = c.void_volume;
+            l[load::SINK] = cell_sink[k];
+            l[load::PRESSURE_VOLUME] = st.pressure[i] * c.void_volume.max(0.0);
+            l[load::INTERFACE] = (st.phase[i] == UnitPhase::Interface) as u8 as f64;
+            l[load::DRAINED] = (st.phase[i] == UnitPhase::Drained) as u8 as f64;
+            l[load::ALL] = 1.0;
+            OldCell { key: c.key, radius: c.radius, omega: c.omega, load: l }
+        })
+        .collect();
+    let ps = sim.case.pores.clone().expect("a coupled scene has [pores]");
+    let slabs = sim.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(sim.case.dem.slab_axis.index()));
+    let pores = super::with_halo_hint(&ps, |ps| PoreState::build(pts, &sim.walls.position, &slabs, ps, comm))?;
+    let new_cells: Vec<(CellRec, u64)> = pores.cells_of_owned_units().map(|(c, u)| (*c, u)).collect();
+    let refs: Vec<&CellRec> = new_cells.iter().map(|(c, _)| c).collect();
+    let owned = CoupledStage::owned_ids(sim);
+    let (loads, report) = coupling::remap(&old, &refs, &|id| owned.contains_key(&id), comm).map_err(setup)?;
+    // Unit loads.
+    let true_net = FlowNetwork::new(&pores.assembly, comm);
+    let n_own = true_net.n_owned();
+    let mut ul = vec![[0.0; LOAD_LEN]; n_own];
+    for ((_, u), l) in new_cells.iter().zip(&loads) {
+        let i = true_net.local(*u).expect("an owned unit");
+        for q in 0..LOAD_LEN {
+            ul[i][q] += l[q];
+        }
+    }
+    let nl = true_net.units.len();
+    let mut v0: Vec<f64> = (0..nl).map(|i| if i < n_own { ul[i][load::VOLUME] } else { 0.0 }).collect();
+    true_net.refresh_halo(&mut v0, 1, comm);
+    let s_min = d.settings.residual_saturation;
+    let mut state = UnitState { pressure: vec![0.0; nl], saturation: vec![0.0; nl], water: vec![0.0; nl], phase: vec![UnitPhase::Saturated; nl] };
+    for i in 0..n_own {
+        let l = &ul[i];
+        let v = l[load::VOLUME];
+        let mut w = l[load::WATER];
+        let s = if v > 0.0 { w / v } else { 0.0 };
+        let phase = if l[load::INTERFACE] == 0.0 && l[load::DRAINED] == 0.0 {
+            UnitPhase::Saturated
+        } else if l[load::DRAINED] == l[load::ALL] {
+            UnitPhase::Drained
+        } else if s >= 1.0 - 1e-12 {
+            UnitPhase::Saturated
+        } else if s <= s_min {
+            UnitPhase::Drained
+        } else {
+            UnitPhase::Interface
+        };
+        if phase == UnitPhase::Saturated && v > 0.0 {
+            w = v;
+        }
+        state.water[i] = w;
+        state.saturation[i] = if v > 0.0 { w / v } else { 0.0 };
+        state.phase[i] = phase;
+        state.pressure[i] = if v > 0.0 { l[load::PRESSURE_VOLUME] / v } else { 0.0 };
+    }
+    // The remap's own round-off, booked by the caller so that the balance stays exact.
+    let mut w_after = [ExactSum::new()];
+    for &w in &state.water[..n_own] {
+        w_after[0].add(w);
+    }
+    comm.sum_exact(&mut w_before);
+    comm.sum_exact(&mut w_after);
+    let diff = w_before[0].value() - w_after[0].value();
+    let cell_unit = new_cells.iter().map(|(_, u)| true_net.local(*u).expect("an owned unit")).collect();
+    let cell_sink = loads.iter().map(|l| l[load::SINK]).collect();
+    let unit_sink = ul.iter().map(|l| l[load::SINK]).collect();
+    Ok(Remapped { pores, true_net, v0, state, diff, unit_sink, cell_unit, cell_sink, report })
 }
 
 /// The void that pairwise overlaps count too much (points in three grains), relative to the cells'

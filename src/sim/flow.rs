@@ -81,6 +81,7 @@ fn restore(d: &mut DynamicFlow, b: &crate::io::checkpoint::FlowBlock, comm: &Com
     d.drains = sc("drains")? as u64;
     d.picard_iterations = sc("picard_iterations")? as u64;
     d.failed_solves = sc("failed_solves")? as u64;
+    d.desaturated_held = b.scalar("desaturated_held").unwrap_or(0.0) as u64;
     d.book.initial = sc("initial_water")?;
     d.book.max_error = sc("max_error")?;
     let names = ["out_x_min", "out_x_max", "out_y_min", "out_y_max", "out_z_min", "out_z_max"];
@@ -190,10 +191,19 @@ impl FlowStage {
     /// The flow's state for a checkpoint: per-unit fields of the owned units, counters, and the
     /// water book's sums reduced over ranks (collective).
     pub fn checkpoint_block(&self, comm: &Comm) -> crate::io::checkpoint::FlowBlock {
-        let tp = self.tp();
+        let d = match &self.model {
+            Model::Dynamic(d) => Some(&**d),
+            Model::QuasiStatic { .. } => None,
+        };
+        self.block_of(&self.pores.assembly, self.tp(), d, comm)
+    }
+
+    /// [`Self::checkpoint_block`] with the per-unit state of `tp` on the units of `a` and the
+    /// clock, counters and water book of `d` (a copy of the run's flow moved onto other units, for
+    /// the coupled step's checkpoints), this stage's own figures (collective).
+    pub fn block_of(&self, a: &crate::pore::Assembly, tp: &TwoPhase, d: Option<&DynamicFlow>, comm: &Comm) -> crate::io::checkpoint::FlowBlock {
         let n = tp.net.n_owned();
         let st = &tp.state;
-        let a = &self.pores.assembly;
         let mut b = crate::io::checkpoint::FlowBlock {
             units: a.total_units,
             rows: a.owned_unit_rows(),
@@ -215,7 +225,7 @@ impl FlowStage {
             ("sw_last".into(), self.sw_last),
             ("water_in_cells_max".into(), self.water_in_cells_max),
         ];
-        if let Model::Dynamic(d) = &self.model {
+        if let Some(d) = d {
             b.scalars.extend([
                 ("time".into(), d.time),
                 ("dt".into(), d.dt),
@@ -226,6 +236,7 @@ impl FlowStage {
                 ("drains".into(), d.drains as f64),
                 ("picard_iterations".into(), d.picard_iterations as f64),
                 ("failed_solves".into(), d.failed_solves as f64),
+                ("desaturated_held".into(), d.desaturated_held as f64),
                 ("initial_water".into(), d.book.initial),
                 ("max_error".into(), d.book.max_error),
             ]);

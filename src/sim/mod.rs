@@ -298,10 +298,17 @@ impl Simulation {
         walls.stiffness = m.walls[3];
         let mut sim = Self::assemble(case, r.grains, walls, comm);
         sim.params.set_grain_friction(m.friction);
+        // The run's own step: a swollen bed's smallest grain would give another.
+        if m.time_step > 0.0 {
+            sim.params.dt = m.time_step;
+        }
         sim.time = m.time;
         sim.step = m.step;
         sim.phase = Phase::from_code(m.phase).ok_or_else(|| IoError::file(path, format!("unknown phase code {}", m.phase)))?;
         sim.pipeline.resume(r.history);
+        if m.slab_bounds.len() == comm.size() + 1 {
+            sim.pipeline.slabs = Some(crate::par::slab::Slabs { axis: case.dem.slab_axis.index(), bounds: m.slab_bounds.clone() });
+        }
         sim.restarted = Some(Restart {
             checkpoint: path.to_path_buf(),
             series: m.series.clone(),
@@ -361,6 +368,8 @@ impl Simulation {
             snapshots: file.snapshots().len() as u64,
             flow_snapshots: file.flow_snapshots() as u64,
             walls: [w.position.0, w.velocity, w.force, w.stiffness],
+            slab_bounds: self.pipeline.slabs.as_ref().map(|s| s.bounds.clone()).unwrap_or_default(),
+            time_step: self.params.dt,
         };
         checkpoint::write(path, &self.grains, &self.contacts, &meta, flow, comm)
     }
@@ -535,6 +544,10 @@ impl Simulation {
             st.growth = Some(g);
         }
         if self.two_phase() {
+            if self.restarted.is_some() {
+                // A restart holds its grains in blocks by id: the pore units are built over slabs.
+                self.pipeline.distribute(&mut self.grains, &mut self.contacts, &self.walls, &self.params, comm)?;
+            }
             let t = Instant::now();
             let f = flow::FlowStage::new(self, io, comm)?;
             self.timers.add(StageId::PoreAssembly, t.elapsed().as_secs_f64());
@@ -544,7 +557,7 @@ impl Simulation {
             st.flow = Some(f);
         }
         if self.coupled() {
-            st.coupled = Some(coupled::CoupledStage::new(self)?);
+            st.coupled = Some(coupled::CoupledStage::new(self, st.growth.as_mut().expect("a coupled scene grows"), comm)?);
             st.output.coupled = true;
             if self.restarted.is_none() {
                 let (c, g, f) = (st.coupled.as_ref().expect("set"), st.growth.as_ref().expect("a coupled scene grows"), st.flow.as_ref().expect("and flows"));
@@ -586,6 +599,10 @@ impl Simulation {
                     let end = match stage {
                         StageId::Growth => {
                             if flow::FlowStage::stop_asked(io, comm) {
+                                // Stopped by a signal: the state to a checkpoint, on the
+                                // triangulation a restart builds.
+                                let b = c.checkpoint_block(self, g, f, true, comm)?;
+                                self.write_checkpoint(&io.checkpoint, &io.file, Some(&b), comm)?;
                                 ctx.end = Some(EndReason::Interrupted);
                                 break;
                             }
@@ -631,7 +648,10 @@ impl Simulation {
                         st.progress.run(self, st.flow.as_ref(), &ctx, io, comm, progress);
                         None
                     }
-                    StageId::Checkpoint => st.checkpoint.run(self, st.flow.as_mut(), &ctx, io, comm).map(|_| None)?,
+                    StageId::Checkpoint => {
+                        let coupled = st.coupled.as_mut().zip(st.growth.as_ref());
+                        st.checkpoint.run(self, st.flow.as_mut(), coupled, &ctx, io, comm).map(|_| None)?
+                    }
                     StageId::Protocol => {
                         st.protocol.run(self, ctx.row.as_ref());
                         None

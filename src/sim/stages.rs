@@ -269,6 +269,8 @@ pub struct CheckpointStage {
     wall_interval_s: f64,
     next_time: f64,
     last_wall: Instant,
+    /// The step of the last pass (a coupled pass takes several DEM steps).
+    last_step: u64,
 }
 
 impl CheckpointStage {
@@ -280,31 +282,51 @@ impl CheckpointStage {
             wall_interval_s: c.wall_interval_s,
             next_time: c.sim_interval.map_or(f64::INFINITY, |dt| sim.time + dt),
             last_wall: Instant::now(),
+            last_step: sim.step,
         }
     }
 
-    /// Writes a checkpoint if one is due after this step (collective when a row is due), with
-    /// the flow's state if the run has a flow stage.
-    pub fn run(&mut self, sim: &Simulation, flow: Option<&mut FlowStage>, ctx: &StepCtx, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
+    /// Writes a checkpoint if one is due after this pass (collective when a row is due), with
+    /// the flow's state if the run has a flow stage, and the coupled step's if it has one.
+    pub fn run(
+        &mut self,
+        sim: &Simulation,
+        flow: Option<&mut FlowStage>,
+        coupled: Option<(&mut super::coupled::CoupledStage, &super::growth::GrowthStage)>,
+        ctx: &StepCtx,
+        io: &mut RunIo,
+        comm: &Comm,
+    ) -> Result<(), SimError> {
         let (due, scheduled) = self.due(sim.step, sim.time, ctx.series_due, comm);
-        if due {
-            let block = flow.as_ref().map(|f| f.checkpoint_block(comm));
-            sim.write_checkpoint(&io.checkpoint, &io.file, block.as_ref(), comm)?;
-            // At a checkpoint of the case's schedule (steps, simulated time) the flow's solves
-            // start a new AMG setup, as a run restarted there does: the restart then continues bit
-            // for bit. A checkpoint by wall-clock time keeps the setup, so that the run's result
-            // does not depend on the machine's speed; a restart from it agrees to the solver's
-            // tolerance.
-            if let (Some(f), true) = (flow, scheduled) {
-                f.checkpoint_written();
-            }
+        if !due {
+            return Ok(());
         }
+        // At a checkpoint of the case's schedule (steps, simulated time) the flow's solves start
+        // a new AMG setup, as a run restarted there does: the restart then continues bit for bit.
+        // A checkpoint by wall-clock time keeps the setup, so that the run's result does not
+        // depend on the machine's speed; a restart from it agrees to the solver's tolerance. A
+        // coupled run's checkpoint holds its state on the triangulation a restart builds (the
+        // run moves onto it at a scheduled checkpoint, see `CoupledStage::checkpoint_block`).
+        let block = match (flow, coupled) {
+            (Some(f), Some((c, g))) => Some(c.checkpoint_block(sim, g, f, scheduled, comm)?),
+            (Some(f), None) => {
+                let b = f.checkpoint_block(comm);
+                if scheduled {
+                    f.checkpoint_written();
+                }
+                Some(b)
+            }
+            (None, _) => None,
+        };
+        sim.write_checkpoint(&io.checkpoint, &io.file, block.as_ref(), comm)?;
         Ok(())
     }
 
     /// Whether a checkpoint is due, and whether by the case's schedule (not only by wall time).
     fn due(&mut self, step: u64, time: f64, series_row: bool, comm: &Comm) -> (bool, bool) {
-        let scheduled = (self.every_steps > 0 && step % self.every_steps == 0) || time >= self.next_time;
+        let crossed = |every: u64| every > 0 && step / every > self.last_step / every;
+        let scheduled = crossed(self.every_steps) || time >= self.next_time;
+        self.last_step = step;
         let mut due = scheduled;
         if series_row && self.wall_interval_s > 0.0 {
             let mine = comm.is_root() && self.last_wall.elapsed().as_secs_f64() >= self.wall_interval_s;
