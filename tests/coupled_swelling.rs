@@ -116,6 +116,9 @@ fn a_rigid_bed_swells_from_its_pore_water_with_water_held_on_one_and_two_ranks()
     let h1 = o1.join("rigid.h5");
     let (q1, s1) = (series(&h1, "absorption_ratio"), series(&h1, "saturation"));
     assert!(q1.windows(2).all(|w| w[1] >= w[0]), "absorption never decreases");
+    // The intervals follow the flow's step up as well as down (they once could only shrink).
+    let iv = series(&h1, "interval");
+    assert!(iv.windows(2).any(|w| w[1] > w[0]), "the intervals never grew: {iv:?}");
     let Some((ok, _, err)) = common::mpirun(2, &[c.to_str().unwrap(), "--out", dir.path().join("two").to_str().unwrap()]) else {
         eprintln!("no mpirun: the 2-rank half is skipped");
         return;

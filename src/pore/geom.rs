@@ -296,10 +296,69 @@ fn covered_area(p: &[Vector2<f64>; 3], r: &[f64; 3]) -> f64 {
 /// Part [m^2] of the facet triangle covered by the circular sections of its three spheres (radii
 /// r \[m\]; 0 = wall point, no section), computed exactly (see [`facet_fluid_area`]).
 pub fn facet_solid_area(x: &[Vector3<f64>; 3], r: &[f64; 3]) -> f64 {
+    if let Some(a) = sectors_less_lenses(x, r) {
+        return a.clamp(0.0, triangle_area(x));
+    }
     match facet_frame(x) {
         Some(p) => covered_area(&p, r).clamp(0.0, triangle_area(x)),
         None => 0.0,
     }
+}
+
+/// [`facet_solid_area`] in closed form for the usual facet, or `None` when it is not one: each
+/// section is the sector of its circle at its vertex (the circle stays clear of the opposite
+/// edge, r_m <= h_m), and two sections that overlap do so in half their lens, which lies inside
+/// both sectors and apart from any other lens. The lens of circles i and j at distance d is shallow
+/// (d^2 >= r_i^2 + r_j^2: seen from i it spans the angle alpha_i of their crossing point from the
+/// edge, cos alpha_i = (d^2 + r_i^2 - r_j^2) / (2 d r_i)), and at each vertex the alphas of its two
+/// lenses add up to at most its angle theta. Then the area is sum (1/2) r_m^2 theta_m minus the
+/// half-lenses, (1/2) sum over their two circles of r^2 (alpha - sin alpha cos alpha). The general
+/// boundary integral gives the same to round-off (test) at several times the cost.
+fn sectors_less_lenses(x: &[Vector3<f64>; 3], r: &[f64; 3]) -> Option<f64> {
+    let e = [x[1] - x[0], x[2] - x[1], x[0] - x[2]];
+    // Edge k joins vertices k and k + 1.
+    let len = [e[0].norm(), e[1].norm(), e[2].norm()];
+    let twice_area = e[0].cross(&e[2]).norm();
+    if !(twice_area > 0.0) || len.iter().any(|&l| !(l > 0.0)) {
+        return None;
+    }
+    let mut area = 0.0;
+    let mut theta = [0.0; 3];
+    for m in 0..3 {
+        if r[m] <= 0.0 {
+            continue;
+        }
+        // The opposite edge is edge m + 1; the edges at m are m (outgoing) and m + 2 (incoming).
+        if r[m] > twice_area / len[(m + 1) % 3] {
+            return None;
+        }
+        let c = (-e[(m + 2) % 3].dot(&e[m]) / (len[m] * len[(m + 2) % 3])).clamp(-1.0, 1.0);
+        theta[m] = c.acos();
+        area += 0.5 * r[m] * r[m] * theta[m];
+    }
+    // The lens angles used at each vertex.
+    let mut used = [0.0; 3];
+    for k in 0..3 {
+        let (i, j) = (k, (k + 1) % 3);
+        let d = len[k];
+        if r[i] <= 0.0 || r[j] <= 0.0 || d >= r[i] + r[j] {
+            continue;
+        }
+        if d * d < r[i] * r[i] + r[j] * r[j] {
+            return None;
+        }
+        let half_segment = |ra: f64, rb: f64| {
+            let ca = ((d * d + ra * ra - rb * rb) / (2.0 * d * ra)).clamp(-1.0, 1.0);
+            let a = ca.acos();
+            (a, ra * ra * (a - ca * (1.0 - ca * ca).max(0.0).sqrt()))
+        };
+        let (ai, si) = half_segment(r[i], r[j]);
+        let (aj, sj) = half_segment(r[j], r[i]);
+        used[i] += ai;
+        used[j] += aj;
+        area -= 0.5 * (si + sj);
+    }
+    (0..3).all(|m| used[m] <= theta[m]).then_some(area)
 }
 
 /// Area [m^2] of the intersection of three discs (centres c \[m\], radii r \[m\]), exact: by
@@ -696,6 +755,25 @@ mod tests {
 
     fn rel(a: f64, b: f64) -> f64 {
         (a - b).abs() / b.abs()
+    }
+
+    #[test]
+    fn the_closed_form_of_the_solid_area_agrees_with_the_boundary_integral() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (mut fast, mut total) = (0, 0);
+        for _ in 0..20000 {
+            let x: [Vector3<f64>; 3] = std::array::from_fn(|_| Vector3::new(rng.gen_range(0.0..2.0), rng.gen_range(0.0..2.0), rng.gen_range(0.0..0.5)));
+            let r: [f64; 3] = std::array::from_fn(|_| if rng.gen_bool(0.1) { 0.0 } else { rng.gen_range(0.1..1.2) });
+            let Some(p) = facet_frame(&x) else { continue };
+            total += 1;
+            let exact = covered_area(&p, &r).clamp(0.0, triangle_area(&x));
+            if let Some(a) = sectors_less_lenses(&x, &r) {
+                fast += 1;
+                assert!((a - exact).abs() <= 1e-12 * triangle_area(&x), "{a} vs {exact} for {x:?} {r:?}");
+            }
+        }
+        assert!(fast > total / 10, "the closed form served {fast} of {total}");
     }
 
     #[test]

@@ -45,6 +45,9 @@ pub const SERIES: &str = "coupled_series";
 /// water is used up.
 const USED_UP: f64 = 1e-6;
 
+/// Slack [in powers of two] of the choice of the interval against the flow's own next step.
+const INTERVAL_SLACK: f64 = 1e-6;
+
 /// Why the triangulation was rebuilt: the kept one's staleness ([`crate::pore::Stale`]), or a
 /// checkpoint (which holds the state on a new triangulation, the one a restart builds).
 pub const REBUILD_REASONS: [&str; 6] = ["inverted", "non_regular", "grain_lost", "uncertified", "cross_check", "checkpoint"];
@@ -180,7 +183,10 @@ impl CoupledStage {
         // flow's step control (which differs with the rank count), only at its thresholds.
         let dt = sim.params.dt;
         let target = d.dt.min(self.rate_bound).max(d.settings.min_time_step);
-        let k = (target / dt).log2().floor();
+        // The flow's step comes out of its last step, which was cut to the interval's end by a
+        // subtraction of clocks: twice the interval may fall short of it by round-off, and the
+        // interval would never grow. Hence the slack.
+        let k = ((target / dt).log2() + INTERVAL_SLACK).floor();
         let left = end_time - sim.time;
         if self.dem {
             let n = if k >= 0.0 { 2f64.powi(k.min(62.0) as i32) as u64 } else { 1 };
