@@ -223,3 +223,23 @@ fn run_restart(case: &std::path::Path, out: &std::path::Path, ckpt: &std::path::
     let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--restart", ckpt.to_str().unwrap()]);
     assert!(ok, "{err}");
 }
+
+#[test]
+fn a_run_stopped_by_an_error_says_why_in_its_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = case(dir.path(), "short", 1_000_000, 5.0, 0.002);
+    // A step floor at the first step: the first redone step falls below it.
+    let text = std::fs::read_to_string(&c).unwrap().replace("[flow.dynamic]\n", "[flow.dynamic]\nmin_time_step = 1e-5\ninitial_time_step = 1e-5\n");
+    std::fs::write(&c, text).unwrap();
+    let o = dir.path().join("out");
+    let (ok, _, err) = common::run_bin(&[c.to_str().unwrap(), "--out", o.to_str().unwrap()]);
+    assert!(!ok, "the run stops");
+    let s = summary(&o);
+    assert_eq!(s["end"], "error");
+    let e = s["error"].as_str().unwrap();
+    assert!(e.contains("min_time_step") || e.contains("minimum"), "{e}");
+    assert!(err.contains(e.lines().next().unwrap()), "the same error on stderr: {err}");
+    assert!(s["water_balance_error"].as_f64().unwrap() <= 1e-8);
+    let (lo, hi) = (s["min_saturation"].as_f64().unwrap(), s["max_saturation"].as_f64().unwrap());
+    assert!((0.0..=1.0).contains(&lo) && (0.0..=1.0).contains(&hi), "saturation range [{lo}, {hi}]");
+}

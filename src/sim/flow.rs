@@ -486,6 +486,23 @@ impl FlowStage {
     }
 
     /// The flow's figures for `summary.json` (collective).
+    /// The figures of `summary.json` this rank knows without a reduction (for a run that stopped
+    /// on an error, when the other ranks may not be there to reduce with): the saturation range
+    /// and the water balance as last checked, which every rank holds alike, and the counters.
+    pub fn summary_local(&self, s: &mut Summary) {
+        s.set("min_saturation", self.s_range.0);
+        s.set("max_saturation", self.s_range.1);
+        if let Model::Dynamic(d) = &self.model {
+            s.set("water_balance_error", d.book.max_error);
+            s.set("flow_steps", d.steps);
+            s.set("flow_simulated_time_s", d.time);
+            s.set("rejected_flow_steps", d.rejected);
+            s.set("rejected_flow_steps_by_cause", by_name(&crate::flow::dynamic::RejectCause::NAMES, d.rejected_by));
+            s.set("failed_linear_solves", d.failed_solves);
+            s.set("initial_water_m3", d.book.initial);
+        }
+    }
+
     pub fn summary(&self, s: &mut Summary, comm: &Comm) {
         let f = self.figures(comm);
         let a = &self.pores.assembly;

@@ -565,7 +565,13 @@ impl Simulation {
             }
         }
         let migrations_at_start = self.pipeline.counters.migrations_in;
-        let end = self.run_loop(&mut st, io, comm, progress)?;
+        let end = match self.run_loop(&mut st, io, comm, progress) {
+            Ok(end) => end,
+            Err(e) => {
+                self.error_summary(&st, io, &e, comm);
+                return Err(e);
+            }
+        };
         let converged = match end {
             EndReason::Interrupted => false,
             EndReason::StepCap if st.flow.is_some() => false,
@@ -581,6 +587,37 @@ impl Simulation {
             }
         }
         self.finish(&st, io, start_step, converged, end, migrations_at_start, comm)
+    }
+
+    /// `summary.json` of a run that stopped on `e`, from rank 0 alone (the other ranks may have
+    /// stopped elsewhere, so nothing here is collective): `end` = "error" with the error, where
+    /// the run was, the water balance and the saturation range as last checked, and the newest
+    /// checkpoint (the last state written whole). Best effort: a failure to write it is printed.
+    fn error_summary(&self, st: &Stages, io: &RunIo, e: &SimError, comm: &Comm) {
+        if !comm.is_root() {
+            return;
+        }
+        let mut s = crate::io::summary::Summary::default();
+        s.set("case", &self.case.run.name);
+        s.set("ranks", comm.size());
+        s.set("end", "error");
+        s.set("error", e.to_string());
+        s.set("steps", self.step);
+        s.set("simulated_time_s", self.time);
+        s.set("wall_time_s", io.started.elapsed().as_secs_f64());
+        s.set("timers_s", &self.timers);
+        if let Some(f) = &st.flow {
+            f.summary_local(&mut s);
+        }
+        if let Some(c) = &st.coupled {
+            s.set("coupled_intervals", c.intervals);
+            s.set("retriangulations", c.retriangulations);
+        }
+        s.set("last_checkpoint", io.checkpoint.exists().then(|| io.checkpoint.display().to_string()));
+        let path = io.out.join("summary.json");
+        if let Err(w) = s.write(&path) {
+            eprintln!("swell-hpc: could not write {} after the error: {w}", path.display());
+        }
     }
 
     /// The time loop: the plan's stages in order, each timed, until the run's end.
