@@ -6,14 +6,16 @@
 #     OUT_DIR default out/table1-study; GRAINS default 3000: the dry packing of cases/dry-packing.toml
 #     (out/dry-packing/packing.txt, made if missing). Another count makes a dry packing of that many
 #     grains by the same protocol in a box scaled to it (the 10 mm cube times (GRAINS/3000)^(1/3)).
-#     RUNS default "1 2 3 4 5". Environment: RANKS (default 1) ranks per scene, BIN (default the
-#     release build) the binary.
+#     RUNS default "1 2 3 4 5" (a number N is the case runN.toml; any other word the case WORD.toml).
+#     Environment: RANKS (default 1) ranks per scene, BIN (default the release build) the binary,
+#     CASE_DIR (default cases/table1) where the case files are (jobs/stress.sh: cases/stress).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-out/table1-study}
 GRAINS=${2:-3000}
 RUNS=${3:-1 2 3 4 5}
 RANKS=${RANKS:-1}
+CASE_DIR=${CASE_DIR:-cases/table1}
 mkdir -p "$OUT"
 OUT=$(cd "$OUT" && pwd)
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMP_NUM_THREADS=1
@@ -40,9 +42,9 @@ echo "|---|---|---|---|---|---|---|---|---|---|---|---|" >> "$OUT/table1.md"
 # goes as (GRAINS / 3000)^(2/3).
 AREA=$(python3 -c "print(f'{($GRAINS / 3000) ** (2 / 3):.6g}')")
 for r in $RUNS; do
-  name=run$r
+  case $r in [0-9]*) name=run$r ;; *) name=$r ;; esac
   sed -e "s/^count = 3000/count = $GRAINS/" -e "s|path = \".*packing.txt\"|path = \"$PACK\"|" \
-      -e "s|^dir = .*|dir = \"$OUT/$name\"|" "cases/table1/$name.toml" \
+      -e "s|^dir = .*|dir = \"$OUT/$name\"|" "$CASE_DIR/$name.toml" \
     | python3 -c "
 import re, sys
 f = float(sys.argv[1])
@@ -65,7 +67,8 @@ print(f"{name}  wall {wall:7.1f} s  end: {end}  absorption {s['final_absorption_
       f"  rebuilds {s.get('retriangulations', 0)}  balance {s.get('water_balance_error', 0.0):.1e}  truncated {100 * net:.2f} %"
       f"  DEM/geometry/rebuild/flow {split} s")
 with open(sys.argv[4], "a") as f:
-    f.write(f"| #{name[3:]} | {wall:.0f} | {end} | {s['final_absorption_ratio']:.3f} | {s.get('final_mean_radius_ratio', 1.0):.3f} | "
+    label = f"#{name[3:]}" if name[:3] == "run" and name[3:].isdigit() else name
+    f.write(f"| {label} | {wall:.0f} | {end} | {s['final_absorption_ratio']:.3f} | {s.get('final_mean_radius_ratio', 1.0):.3f} | "
             f"{s['final_saturation']:.3f} | {h0:.2f} -> {h1:.2f} | {s.get('porosity_final', float('nan')):.3f} | {s.get('retriangulations', 0)} | "
             f"{s.get('water_balance_error', 0.0):.1e} | {100 * net:.2f} % | {split} |\n")
 PY

@@ -8,7 +8,9 @@
 //!   the water taken in is N 4/3 pi (R^3 - R0^3), the absorption ratio (R/R0)^3 - 1, and the bed
 //!   pushes its free top wall up;
 //! - the DEM is bit-identical on 1 and 2 ranks and the growth is per grain, so the swelling bed is
-//!   too.
+//!   too;
+//! - in a polydisperse bed (radii 1:4) each grain grows from its own dry radius R0 towards 3.6 R0:
+//!   at f_w = 1 all keep one R/R0, so the absorption ratio is (R/R0)^3 - 1 as for equal grains.
 
 mod common;
 
@@ -140,7 +142,6 @@ fn swelling_input_is_checked() {
         ("max_radius_ratio = 3.6", "max_radius_ratio = 1.0", "swelling.max_radius_ratio"),
         ("max_steps = 10", "max_steps = 0", "run.max_steps"),
         ("k0 = 10.0", "k0 = 10.0\nbogus = 1", "bogus"),
-        ("diameter = 0.0002", "diameter = 0.0002\ndiameter_spread = 0.1", "grains.diameter_spread"),
     ] {
         assert!(text.contains(from), "{from}");
         let bad = dir.path().join("bad.toml");
@@ -148,4 +149,22 @@ fn swelling_input_is_checked() {
         let (ok, _, err) = common::run_bin(&["check", bad.to_str().unwrap()]);
         assert!(!ok && err.contains(key), "{to}: {err}");
     }
+}
+
+#[test]
+fn a_polydisperse_bed_grows_each_grain_from_its_own_dry_radius() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = bed_case(dir.path(), 1500);
+    // Diameters d (1 +- 0.6): the largest dry grain four times the smallest.
+    let text = std::fs::read_to_string(&case).unwrap().replace("diameter = 0.0002\n", "diameter = 0.0002\ndiameter_spread = 0.6\n");
+    std::fs::write(&case, text).unwrap();
+    let out = dir.path().join("out");
+    let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let s = summary(&out);
+    let ratio = analytic(10.0, s["simulated_time_s"].as_f64().unwrap());
+    let (r, q) = (s["final_mean_radius_ratio"].as_f64().unwrap(), s["final_absorption_ratio"].as_f64().unwrap());
+    println!("polydisperse bed: R/R0 = {r:.9} (analytic {ratio:.9}), Q = {q:.6} g/g");
+    assert!((r - ratio).abs() < 1e-9 * ratio, "{r} vs {ratio}");
+    assert!((q - (ratio.powi(3) - 1.0)).abs() < 1e-9 * q, "{q}");
 }

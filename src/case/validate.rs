@@ -457,13 +457,6 @@ impl Case {
                 sw.max_radius_ratio > 1.0 && sw.max_radius_ratio <= 10.0,
                 "must be in (1, 10] (R_max / R0; the paper's SAP: 3.6)",
             )?;
-            if self.grains.diameter_spread > 0.0 {
-                return Err(bad(
-                    "grains.diameter_spread",
-                    self.grains.diameter_spread,
-                    "0 with [swelling]: R_max is max_radius_ratio x grains.diameter / 2 for every grain (per-grain dry radii are not kept yet)",
-                ));
-            }
             match sw.wetting {
                 crate::case::Wetting::Submerged => {
                     if r.max_steps == 0 {

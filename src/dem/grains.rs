@@ -37,13 +37,16 @@ pub struct Grains {
     pub inertia: Vec<f64>,
     /// Index into the material table.
     pub material: Vec<u16>,
+    /// Dry radius R0 \[m\]: the radius the grain was given (a swelling grain grows from it towards
+    /// `swelling.max_radius_ratio` R0). Owned grains; a ghost's is 0.
+    pub dry_radius: Vec<f64>,
     /// Number of owned grains; entries [owned, len) are ghosts.
     pub owned: usize,
 }
 
 /// Numbers in one migration record (a whole owned grain): id, pos, vel, angvel, force, torque,
-/// radius, mass, inertia, material.
-pub const MIGRATE_LEN: usize = 20;
+/// radius, mass, inertia, material, dry radius.
+pub const MIGRATE_LEN: usize = 21;
 /// Numbers in one ghost record: id, pos, vel, angvel, radius, mass, inertia, material.
 pub const GHOST_LEN: usize = 14;
 /// Numbers in one per-step ghost update: pos, vel, angvel, radius, mass, inertia.
@@ -74,6 +77,7 @@ impl Grains {
         self.mass.push(mass);
         self.inertia.push(sphere_inertia(mass, radius));
         self.material.push(material);
+        self.dry_radius.push(radius);
     }
 
     /// Growth hook: sets the radius of grain `i` \[m\] and scales its mass and inertia with the volume at
@@ -129,6 +133,7 @@ impl Grains {
         self.mass.truncate(n);
         self.inertia.truncate(n);
         self.material.truncate(n);
+        self.dry_radius.truncate(n);
     }
 
     /// Keeps the owned grains with `keep[i]` (in their order); only without ghosts.
@@ -151,6 +156,7 @@ impl Grains {
         retain(&mut self.mass, keep);
         retain(&mut self.inertia, keep);
         retain(&mut self.material, keep);
+        retain(&mut self.dry_radius, keep);
         self.owned = self.id.len();
     }
 
@@ -176,6 +182,7 @@ impl Grains {
         apply(&mut self.mass, &perm);
         apply(&mut self.inertia, &perm);
         apply(&mut self.material, &perm);
+        apply(&mut self.dry_radius, &perm);
     }
 
     /// Appends the whole state of grain `i` to `buf` ([`MIGRATE_LEN`] numbers; the id travels as bits).
@@ -184,7 +191,7 @@ impl Grains {
         for v in [&self.pos[i], &self.vel[i], &self.angvel[i], &self.force[i], &self.torque[i]] {
             buf.extend_from_slice(v.as_slice());
         }
-        buf.extend_from_slice(&[self.radius[i], self.mass[i], self.inertia[i], self.material[i] as f64]);
+        buf.extend_from_slice(&[self.radius[i], self.mass[i], self.inertia[i], self.material[i] as f64, self.dry_radius[i]]);
     }
 
     /// Appends an owned grain from a migration record; only without ghosts.
@@ -201,6 +208,7 @@ impl Grains {
         self.mass.push(r[17]);
         self.inertia.push(r[18]);
         self.material.push(r[19] as u16);
+        self.dry_radius.push(r[20]);
         self.owned += 1;
     }
 
@@ -223,6 +231,7 @@ impl Grains {
         self.mass.push(0.0);
         self.inertia.push(0.0);
         self.material.push(r[13] as u16);
+        self.dry_radius.push(0.0);
         let k = self.len() - 1;
         self.unpack_update(k, &r[1..1 + UPDATE_LEN]);
     }

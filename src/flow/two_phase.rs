@@ -266,6 +266,9 @@ pub struct TwoPhase {
     pub gamma: f64,
     /// Wall conditions.
     pub walls: [WallFlow; 6],
+    /// Units at the air wall that hold air at the start, over all ranks, and the lowest threshold
+    /// pressure among the air wall's units \[Pa\] (set by [`TwoPhase::new`]).
+    pub initial_entry: (u64, f64),
 }
 
 /// Role of a unit touching the walls `m`: the first water reservoir among them, or free. Errors
@@ -332,11 +335,19 @@ impl TwoPhase {
         comm.sum_u64_in_place(&mut e);
         let mut lo = [lowest];
         comm.min_in_place(&mut lo);
-        if e[0] == 0 {
-            return Err(FlowError::NoAirEntry { initial_pc: pc0, lowest: lo[0] });
-        }
         tp.state = st;
+        tp.initial_entry = (e[0], lo[0]);
         Ok(tp)
+    }
+
+    /// [`FlowError::NoAirEntry`] when no unit at the air wall holds air at the start (the initial
+    /// pc below every threshold pressure there): a drainage that could never start. A swelling bed
+    /// raises the suction itself and does not ask.
+    pub fn require_air_entry(&self, initial_pc: f64) -> Result<(), FlowError> {
+        match self.initial_entry {
+            (0, lowest) => Err(FlowError::NoAirEntry { initial_pc, lowest }),
+            _ => Ok(()),
+        }
     }
 
     /// The roles and laws of the units of `net` under the wall conditions `walls`, with an empty
@@ -372,7 +383,7 @@ impl TwoPhase {
         }
         let law: Vec<Option<PcS>> =
             net.units.iter().zip(&role).map(|(u, r)| if *r == Role::Closed { None } else { PcS::new(u.volume, u.n, surface_tension) }).collect();
-        Ok(Self { net, state: UnitState::default(), law, role, air_wall, p_air, gamma: surface_tension, walls })
+        Ok(Self { net, state: UnitState::default(), law, role, air_wall, p_air, gamma: surface_tension, walls, initial_entry: (0, f64::INFINITY) })
     }
 
     /// Water in the owned units, summed exactly over ranks [m^3] (collective).

@@ -170,7 +170,7 @@ fn write_content(f: &hdf5::File, tmp: &Path, g: &Grains, c: &Contacts, meta: &Me
         let gr = f.create_group("grains").map_err(&h)?;
         let vec_fields: [(&str, &Vec<Vector3<f64>>); 5] =
             [("position", &g.pos), ("velocity", &g.vel), ("angular_velocity", &g.angvel), ("force", &g.force), ("torque", &g.torque)];
-        let scal_fields: [(&str, &Vec<f64>); 3] = [("radius", &g.radius), ("mass", &g.mass), ("inertia", &g.inertia)];
+        let scal_fields: [(&str, &Vec<f64>); 4] = [("radius", &g.radius), ("mass", &g.mass), ("inertia", &g.inertia), ("dry_radius", &g.dry_radius)];
         let ds_id = gr.new_dataset::<u64>().shape(total).create("id").map_err(&h)?;
         let ds_mat = gr.new_dataset::<u16>().shape(total).create("material").map_err(&h)?;
         let ds_vec: Vec<_> = vec_fields
@@ -339,6 +339,9 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
         mass: read_sc("mass")?,
         inertia: read_sc("inertia")?,
         material,
+        // Checkpoints before dry radii were kept lack them: NaN, which the restart replaces by
+        // the case's grains.diameter / 2 (all their grains started there).
+        dry_radius: read_sc("dry_radius").unwrap_or_else(|_| vec![f64::NAN; b - a]),
         owned: b - a,
     };
     let mine = |id: u64| (a as u64..b as u64).contains(&id);

@@ -133,6 +133,14 @@ impl FlowStage {
             FlowModel::QuasiStatic => Model::QuasiStatic { tp: Box::new(TwoPhase::new(net, &f, ps.surface_tension, comm)?), result: None },
             FlowModel::Saturated => unreachable!("the saturated model is an end-of-run stage"),
         };
+        // Plain drainage needs air to enter at the start; a swelling bed raises the suction itself.
+        if !sim.coupled() && sim.restarted.is_none() {
+            let tp = match &model {
+                Model::Dynamic(d) => &d.tp,
+                Model::QuasiStatic { tp, .. } => tp,
+            };
+            tp.require_air_entry(f.initial_pc)?;
+        }
         let n = comm.sum(g.owned as f64);
         let mean_radius = comm.sum(g.radius[..g.owned].iter().sum()) / n.max(1.0);
         let mut model = model;

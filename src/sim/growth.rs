@@ -14,20 +14,17 @@ use crate::case::{SwellingSection, Wetting};
 use crate::io::h5::Cell;
 use crate::io::summary::Summary;
 use crate::par::{Comm, ExactSum};
-use crate::swell::{self, FirstOrder, GrowthLaw, SwellingFigures};
+use crate::swell::{self, GrowthLaw, SwellingFigures};
 use rustc_hash::FxHashMap;
 
 /// The group of the swelling time series in the run file.
 pub const SERIES: &str = "swelling_series";
 
-/// Relative tolerance on the dry radii of a fresh run: every grain must start at
-/// `grains.diameter / 2`.
-const DRY_RADIUS_TOLERANCE: f64 = 1e-9;
-
 pub struct GrowthStage {
-    law: FirstOrder,
-    /// Dry radius R0 \[m\].
-    r_dry: f64,
+    /// Eq. 12's rate k0 [1/s] and R_max / R0 [-]; each grain's R0 is its dry radius
+    /// (`Grains::dry_radius`).
+    k0: f64,
+    ratio: f64,
     /// Grain density [kg/m^3], kept as the grains swell.
     density: f64,
     wetting: Wetting,
@@ -42,24 +39,12 @@ pub struct GrowthStage {
 }
 
 impl GrowthStage {
-    /// The stage of `sw`; on a fresh run, refuses grains that do not start at the dry radius.
+    /// The stage of `sw`. Every grain grows from its own dry radius: the radius it was given
+    /// (placed, read from a packing, or kept by a checkpoint).
     pub fn new(sim: &Simulation, sw: &SwellingSection, comm: &Comm) -> Result<Self, SimError> {
-        let r_dry = 0.5 * sim.case.grains.diameter;
-        let g = &sim.grains;
-        if sim.restarted.is_none() {
-            let bad = (0..g.owned).find(|&i| (g.radius[i] - r_dry).abs() > DRY_RADIUS_TOLERANCE * r_dry);
-            let first = comm.min_u64(bad.map_or(u64::MAX, |i| g.id[i]));
-            if first != u64::MAX {
-                let r = bad.filter(|&i| g.id[i] == first).map_or(f64::NAN, |i| g.radius[i]);
-                return Err(SimError::Setup(format!(
-                    "swelling: grain {first} starts at radius {r:e} m, not the dry radius grains.diameter / 2 = {r_dry:e} m \
-                     (R_max = swelling.max_radius_ratio x R0 for every grain; per-grain dry radii are not kept yet)"
-                )));
-            }
-        }
         Ok(Self {
-            law: sw.law(r_dry),
-            r_dry,
+            k0: sw.k0,
+            ratio: sw.max_radius_ratio,
             density: sim.case.grains.density,
             wetting: sw.wetting,
             absorbed: ExactSum::new(),
@@ -84,12 +69,13 @@ impl GrowthStage {
 
     /// Grows every owned grain over `dt` \[s\] at its wetted fraction.
     pub fn grow_over(&mut self, sim: &mut Simulation, dt: f64) {
-        if self.law.k0 == 0.0 {
+        if self.k0 == 0.0 {
             return;
         }
         for i in 0..sim.grains.owned {
             let r0 = sim.grains.radius[i];
-            let r1 = self.law.grow(r0, self.wetted_fraction(sim.grains.id[i]), dt);
+            let law = swell::law_of(self.k0, self.ratio, sim.grains.dry_radius[i]);
+            let r1 = law.grow(r0, self.wetted_fraction(sim.grains.id[i]), dt);
             if r1 != r0 {
                 let g = &mut sim.grains;
                 let (m0, i0) = (g.mass[i], g.inertia[i]);
@@ -105,9 +91,9 @@ impl GrowthStage {
     /// The swelling figures over all ranks (collective).
     pub fn figures(&self, sim: &Simulation, comm: &Comm) -> SwellingFigures {
         let g = &sim.grains;
-        let mut sums = swell::local_sums(&g.radius[..g.owned], |i| self.wetted_fraction(g.id[i]), &self.law, self.r_dry);
+        let mut sums = swell::local_sums(&g.radius[..g.owned], &g.dry_radius[..g.owned], |i| self.wetted_fraction(g.id[i]), self.k0, self.ratio);
         comm.sum_exact(&mut sums);
-        swell::figures(&sums, self.r_dry)
+        swell::figures(&sums)
     }
 
     /// Water taken in by the grains since the run (or restart) started [m^3] (collective).
@@ -145,7 +131,7 @@ impl GrowthStage {
         s.set("absorbed_water_m3", self.absorbed_water(comm));
         s.set(
             "swelling",
-            serde_json::json!({"k0_per_s": self.law.k0, "max_radius_m": self.law.r_max, "dry_radius_m": self.r_dry, "wetting": match self.wetting {
+            serde_json::json!({"k0_per_s": self.k0, "max_radius_ratio": self.ratio, "wetting": match self.wetting {
                 Wetting::Submerged => "submerged",
                 Wetting::Pores => "pores",
             }}),

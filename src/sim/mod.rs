@@ -296,7 +296,11 @@ impl Simulation {
         walls.velocity = m.walls[1];
         walls.force = m.walls[2];
         walls.stiffness = m.walls[3];
-        let mut sim = Self::assemble(case, r.grains, walls, comm);
+        let mut grains = r.grains;
+        for r0 in grains.dry_radius.iter_mut().filter(|r| r.is_nan()) {
+            *r0 = 0.5 * case.grains.diameter;
+        }
+        let mut sim = Self::assemble(case, grains, walls, comm);
         sim.params.set_grain_friction(m.friction);
         // The run's own step: a swollen bed's smallest grain would give another.
         if m.time_step > 0.0 {

@@ -66,44 +66,51 @@ pub fn absorbed_water(r0: f64, r1: f64) -> f64 {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SwellingFigures {
     /// Absorption ratio Q = (mass of water taken in) / (dry mass) [g/g]; with one density for dry
-    /// and swollen bead, sum (R^3 - R_dry^3) / sum R_dry^3.
+    /// and swollen bead, sum (R^3 - R0^3) / sum R0^3.
     pub absorption_ratio: f64,
-    /// Mean R / R_dry [-].
+    /// Mean R / R0 [-].
     pub mean_radius_ratio: f64,
-    /// Mean normalised swelling rate (1 / (k0 R_dry)) dR/dt [-] (0 for k0 = 0).
+    /// Mean normalised swelling rate (1 / (k0 R0)) dR/dt [-] (0 for k0 = 0).
     pub normalised_rate: f64,
     /// Mean wetted fraction f_w [-].
     pub wetted_fraction: f64,
 }
 
-/// Sums over a rank's beads that give [`SwellingFigures`] once reduced over ranks: sum R^3, sum
-/// R, sum of the normalised rates, sum of f_w, the count (exact sums, so the figures do not depend
-/// on the partition).
-pub fn local_sums(radii: &[f64], f_w: impl Fn(usize) -> f64, law: &FirstOrder, r_dry: f64) -> Vec<ExactSum> {
-    let mut s = vec![ExactSum::new(); 5];
-    for (i, &r) in radii.iter().enumerate() {
+/// Eq. 12 for a bead of dry radius `r0` \[m\]: rate `k0` [1/s], R_max = `ratio` r0.
+pub fn law_of(k0: f64, ratio: f64, r0: f64) -> FirstOrder {
+    FirstOrder { k0, r_max: ratio * r0 }
+}
+
+/// Sums over a rank's beads (radii R and dry radii R0 \[m\]) that give [`SwellingFigures`] once
+/// reduced over ranks: sum R^3, sum R / R0, sum of the normalised rates, sum of f_w, the count,
+/// sum R0^3 (exact sums, so the figures do not depend on the partition). The law of bead i is
+/// [`law_of`]`(k0, ratio, R0_i)`.
+pub fn local_sums(radii: &[f64], dry: &[f64], f_w: impl Fn(usize) -> f64, k0: f64, ratio: f64) -> Vec<ExactSum> {
+    let mut s = vec![ExactSum::new(); 6];
+    for (i, (&r, &r0)) in radii.iter().zip(dry).enumerate() {
         let fw = f_w(i);
         s[0].add(r * r * r);
-        s[1].add(r);
-        if law.k0 > 0.0 {
-            s[2].add(law.rate(r, fw) / (law.k0 * r_dry));
+        s[1].add(r / r0);
+        if k0 > 0.0 {
+            s[2].add(law_of(k0, ratio, r0).rate(r, fw) / (k0 * r0));
         }
         s[3].add(fw);
         s[4].add(1.0);
+        s[5].add(r0 * r0 * r0);
     }
     s
 }
 
 /// The figures from the sums of [`local_sums`] over all beads.
-pub fn figures(sums: &[ExactSum], r_dry: f64) -> SwellingFigures {
+pub fn figures(sums: &[ExactSum]) -> SwellingFigures {
     let n = sums[4].value();
     if n == 0.0 {
         return SwellingFigures::default();
     }
-    let dry = n * r_dry * r_dry * r_dry;
+    let dry = sums[5].value();
     SwellingFigures {
         absorption_ratio: (sums[0].value() - dry) / dry,
-        mean_radius_ratio: sums[1].value() / (n * r_dry),
+        mean_radius_ratio: sums[1].value() / n,
         normalised_rate: sums[2].value() / n,
         wetted_fraction: sums[3].value() / n,
     }
@@ -135,13 +142,17 @@ mod tests {
 
     #[test]
     fn absorption_ratio_is_the_water_over_the_dry_mass() {
-        let law = FirstOrder { k0: 1.0, r_max: 2.0 };
         let radii = [1.0, 2.0f64.cbrt()];
-        let f = figures(&local_sums(&radii, |_| 1.0, &law, 1.0), 1.0);
+        let f = figures(&local_sums(&radii, &[1.0, 1.0], |_| 1.0, 1.0, 2.0));
         // Dry mass 2 (in R^3 units), water taken 1: Q = 0.5.
         assert!((f.absorption_ratio - 0.5).abs() < 1e-15, "{f:?}");
         assert!((f.mean_radius_ratio - 0.5 * (1.0 + 2.0f64.cbrt())).abs() < 1e-15);
         assert!((f.normalised_rate - 0.5 * (1.0 + (2.0 - 2.0f64.cbrt()))).abs() < 1e-15);
         assert!((absorbed_water(1.0, 2.0f64.cbrt()) - 4.0 / 3.0 * std::f64::consts::PI).abs() < 1e-14);
+        // Beads of dry radii 1 and 2, each grown to twice its volume: Q = 1, R/R0 = 2^(1/3) for both.
+        let c = 2.0f64.cbrt();
+        let f = figures(&local_sums(&[c, 2.0 * c], &[1.0, 2.0], |_| 1.0, 1.0, 3.0));
+        assert!((f.absorption_ratio - 1.0).abs() < 1e-15 && (f.mean_radius_ratio - c).abs() < 1e-15, "{f:?}");
+        assert!((f.normalised_rate - (3.0 - c)).abs() < 1e-15, "{f:?}");
     }
 }

@@ -9,6 +9,8 @@ use swell_hpc::dem::walls::ServoSettings;
 use swell_hpc::dem::{Contacts, DemParams, DemPipeline, Grains, StepReport, Walls};
 use swell_hpc::par::Comm;
 
+pub mod coupled_bed;
+
 /// The paper's dry SAP bead: E = 10 kPa, nu = 0.3, rho = 1000 kg/m^3, radius 230 um.
 pub const R: f64 = 230e-6;
 pub const RHO: f64 = 1000.0;
