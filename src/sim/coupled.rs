@@ -5,9 +5,10 @@
 //! 1. **growth** (start of the interval): the wetted fraction f_w of every grain from the wet
 //!    units around it (its surface R^2 Omega in cells of units that hold water over its surface in
 //!    all units), and the interval: dt_c = n dt_DEM with n = floor(min(dt_flow, dt_rates) / dt_DEM)
-//!    in [1, `swelling.max_dem_substeps`] (with a slack of 1e-6 in log2), where dt_flow is the flow's own next step (its accuracy
-//!    control) and dt_rates keeps the saturation change that the last interval's sources would cause
-//!    within `flow.dynamic.max_saturation_change`; a rigid scene takes dt_c = min(dt_flow, dt_rates);
+//!    in [1, `swelling.max_dem_substeps`] (with a slack of 1e-6 in log2), where dt_flow is the
+//!    flow's own next step (its accuracy control) and dt_rates keeps the saturation change that the
+//!    last interval's sources would cause within `flow.dynamic.max_saturation_change`; a rigid
+//!    scene takes dt_c = min(dt_flow, dt_rates);
 //! 2. **dem**: n DEM steps, each after growing the grains by Eq. 12 at their f_w (integrated
 //!    exactly; a rigid scene grows them in place over dt_c);
 //! 3. **geometry**: the water each grain took, its volume increase, is split over the wet cells
