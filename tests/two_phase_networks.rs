@@ -177,3 +177,16 @@ fn interface_unit_drains_through_a_chain_at_the_chain_flux() {
     assert!((got - s).abs() < 2e-3, "{got} vs {s}");
     assert!(d.book.max_error < 1e-12);
 }
+
+#[test]
+fn a_non_finite_unit_state_is_named() {
+    mpi_once();
+    let comm = Comm::local();
+    let units = vec![unit(0, 2e-12, 4, WallMask::single(Z_MAX), 1.0), unit(1, 1e-12, 4, WallMask::NONE, 0.0)];
+    let net = FlowNetwork::from_parts(units, 2, vec![throat(0, 1, 1e-12, 1e12)], 1, &comm);
+    let mut d = DynamicFlow::new(net, &flow(""), GAMMA, &comm).unwrap();
+    assert!(d.check_finite(&comm).is_ok());
+    d.tp.state.saturation[1] = f64::NAN;
+    let e = d.check_finite(&comm).unwrap_err().to_string();
+    assert!(e.contains("pore unit 1") && e.contains("saturation"), "{e}");
+}

@@ -87,6 +87,8 @@ pub enum FlowError {
          docs/method.md §9.7)"
     )]
     WaterInCells { in_cells: f64, in_units: f64, void: f64, rel: f64, tolerance: f64 },
+    #[error("pore unit {unit} has a non-finite {what} after the flow step to t = {time:.6e} s (the stiffest part of the scene; see its summary.json)")]
+    NonFinite { unit: u64, what: &'static str, time: f64 },
 }
 
 #[derive(Debug, Clone, Copy, serde::Serialize)]

@@ -288,6 +288,7 @@ impl FlowStage {
                 d.dt.max(d.settings.min_time_step.min(rest))
             };
             let rep = d.step(src, comm)?;
+            d.check_finite(comm)?;
             d.verify_balance(comm).map_err(|e| SimError::Conservation { step: sim.step, what: e.to_string() })?;
             self.dt_range = (self.dt_range.0.min(rep.dt), self.dt_range.1.max(rep.dt), self.dt_range.2 + rep.dt);
             self.last = rep;
@@ -363,6 +364,7 @@ impl FlowStage {
                     d.dt = (end_time - d.time).max(d.settings.min_time_step);
                 }
                 let rep = d.step(&Sources::default(), comm)?;
+                d.check_finite(comm)?;
                 d.verify_balance(comm).map_err(|e| SimError::Conservation { step: sim.step, what: e.to_string() })?;
                 let cells = check_water_in_cells(&self.pores, &d.tp, sim.step, comm)?;
                 self.water_in_cells_max = self.water_in_cells_max.max(cells);
