@@ -64,8 +64,8 @@ pub enum Wetting {
 pub struct SwellingSection {
     /// Rate constant k0 [1/s]. Default 1 (the paper's runs #1 and #3).
     pub k0: f64,
-    /// Largest radius over the dry radius, R_max / R0 [-]. Default 3.6 (the paper). The dry
-    /// radius R0 is `grains.diameter / 2`.
+    /// Largest radius over the dry radius, R_max / R0 [-]. Default 3.6 (the paper). Each grain's
+    /// dry radius R0 is the radius it starts with.
     pub max_radius_ratio: f64,
     /// Where the water comes from. Default `"submerged"`.
     pub wetting: Wetting,
@@ -77,13 +77,6 @@ pub struct SwellingSection {
 impl Default for SwellingSection {
     fn default() -> Self {
         Self { k0: 1.0, max_radius_ratio: 3.6, wetting: Wetting::Submerged, max_dem_substeps: 200 }
-    }
-}
-
-impl SwellingSection {
-    /// The growth law of the case, with the dry radius `r_dry` \[m\].
-    pub fn law(&self, r_dry: f64) -> crate::swell::FirstOrder {
-        crate::swell::FirstOrder { k0: self.k0, r_max: self.max_radius_ratio * r_dry }
     }
 }
 
