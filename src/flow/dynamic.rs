@@ -162,6 +162,13 @@ const SLIVER: f64 = 1e-6;
 /// shorten the step (it is truncated at the bound instead) [-].
 const TINY: f64 = 1e-3;
 
+/// Void volume, relative to the mean unit's, below which a unit also counts as tiny once the step
+/// has fallen to [`STIFF_STEPS`] step floors (`flow.dynamic.min_time_step`) [-]: a small unit next
+/// to wide throats (soft grains squeeze many into this range) can fill within any step the floor
+/// allows, and would stop the run. Its crossing is truncated at the bound instead (booked).
+const SMALL: f64 = 1e-2;
+const STIFF_STEPS: f64 = 1e4;
+
 /// Distance of a unit's saturation from a bound within which crossing the bound in a step makes the
 /// unit fill (or empty) and the step be redone, rather than shortened [-]. The difference to the
 /// bound is booked as truncated water.
@@ -600,7 +607,7 @@ impl DynamicFlow {
             max_ds = max_ds.max(ds);
             // A unit far smaller than the mean (merged slivers next to wide throats) may swing past
             // a bound within any step the others allow: it fills or empties, the excess truncated.
-            let tiny = v < TINY * self.mean_volume;
+            let tiny = v < TINY * self.mean_volume || (v < SMALL * self.mean_volume && dt < STIFF_STEPS * self.settings.min_time_step);
             let crossed = if tiny {
                 None
             } else if s1 < -bound_tol {
