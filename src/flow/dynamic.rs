@@ -1011,25 +1011,23 @@ impl DynamicFlow {
     /// nothing) whose pressure, saturation or water is not finite (collective: every rank returns
     /// the same).
     pub fn check_finite(&self, comm: &Comm) -> Result<(), FlowError> {
+        const FIELDS: [&str; 3] = ["pressure", "saturation", "water"];
         let (net, st) = (&self.tp.net, &self.tp.state);
-        let mut first = (u64::MAX, "");
+        // (unit id, field index) of the first non-finite field of this rank's smallest such unit.
+        let mut first = (u64::MAX, u64::MAX);
         for i in (0..net.n_owned()).filter(|&i| self.tp.role[i] != Role::Closed) {
-            let bad = [("pressure", st.pressure[i]), ("saturation", st.saturation[i]), ("water", st.water[i])].into_iter().find(|(_, v)| !v.is_finite());
-            if let Some((what, _)) = bad {
-                if net.gid(i) < first.0 {
-                    first = (net.gid(i), what);
-                }
+            let field = [st.pressure[i], st.saturation[i], st.water[i]].iter().position(|v| !v.is_finite());
+            if let (Some(k), true) = (field, net.gid(i) < first.0) {
+                first = (net.gid(i), k as u64);
             }
         }
         let unit = comm.min_u64(first.0);
         if unit == u64::MAX {
             return Ok(());
         }
-        // The owner of that unit names the field; the others learn it through a reduction of its code.
-        let names = ["pressure", "saturation", "water"];
-        let code = if first.0 == unit { names.iter().position(|n| *n == first.1).unwrap_or(0) as u64 } else { u64::MAX };
-        let what = names[comm.min_u64(code).min(2) as usize];
-        Err(FlowError::NonFinite { unit, what, time: self.time })
+        // The owner of that unit names the field; the others learn it through the reduction.
+        let k = comm.min_u64(if first.0 == unit { first.1 } else { u64::MAX });
+        Err(FlowError::NonFinite { unit, what: FIELDS[k as usize], time: self.time })
     }
 
     /// Takes the clock, the step control, the counters and the water book of `o` (the run's flow,
