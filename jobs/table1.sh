@@ -6,7 +6,8 @@
 #     OUT_DIR default out/table1-study; GRAINS default 3000: the dry packing of cases/dry-packing.toml
 #     (out/dry-packing/packing.txt, made if missing). Another count makes a dry packing of that many
 #     grains by the same protocol in a box scaled to it (the 10 mm cube times (GRAINS/3000)^(1/3)).
-#     RUNS default "1 2 3 4 5" (a number N is the case runN.toml; any other word the case WORD.toml).
+#     RUNS default "1 2 3 4 5" (a number N is the case runN.toml; any other word the case WORD.toml;
+#     "none" makes the bed only).
 #     Environment: RANKS (default 1) ranks per scene, BIN (default the release build) the binary,
 #     CASE_DIR (default cases/table1) where the case files are (jobs/stress.sh: cases/stress).
 set -euo pipefail
@@ -36,6 +37,7 @@ else
   PACK=$OUT/dry-packing/packing.txt
 fi
 
+[ "$RUNS" = none ] && { echo "bed: $PACK"; exit 0; }
 echo "| scene | wall [s] | end | absorption [g/g] | R/R0 | Sw | bed height [mm] | porosity | rebuilds | water balance | truncated (net, of initial) | DEM / geometry / rebuild / flow [s] |" > "$OUT/table1.md"
 echo "|---|---|---|---|---|---|---|---|---|---|---|---|" >> "$OUT/table1.md"
 # The free top plate keeps its 10 Pa and its mass per section: both scale with the section, which

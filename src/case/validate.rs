@@ -481,15 +481,6 @@ impl Case {
                             "needs [pores] and [flow] with flow.model = \"dynamic\" (the coupled step is dynamic IMPES)",
                         ));
                     }
-                    for (k, w) in f.walls.as_array().iter().enumerate() {
-                        if matches!(w, crate::case::WallFlow::Water { .. }) {
-                            return Err(bad(
-                                &format!("flow.walls.{}", crate::case::WallSet::key(k)),
-                                "water",
-                                "no water reservoir with swelling.wetting = \"pores\" yet: the grains take only the pore water (air or no-flow walls)",
-                            ));
-                        }
-                    }
                     if !(1..=100_000).contains(&sw.max_dem_substeps) {
                         return Err(bad("swelling.max_dem_substeps", sw.max_dem_substeps, "must be in [1, 100000]"));
                     }

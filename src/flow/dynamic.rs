@@ -180,6 +180,11 @@ const MAX_GROWTH: f64 = 2.0;
 /// Attempts at one step before the run stops (each at most half the previous step).
 const MAX_ATTEMPTS: u32 = 60;
 
+/// Relative residual [-] of a pressure solve that stagnates short of its tolerance (conjugate
+/// gradients and then GMRES) at which the Newton iteration takes its iterate and corrects the rest
+/// in its next pass ([`crate::flow::system::PressureSystem::inexact`]).
+pub const INEXACT_SOLVE: f64 = 1e-6;
+
 impl DynamicFlow {
     /// The initial state on the view `net` (collective).
     pub fn new(net: FlowNetwork, f: &FlowSection, surface_tension: f64, comm: &Comm) -> Result<Self, FlowError> {
@@ -437,7 +442,13 @@ impl DynamicFlow {
             let sq: Vec<f64> = diag.iter().map(|d| d.sqrt()).collect();
             let system = match self.system.as_mut() {
                 Some(s) => s,
-                None => self.system.insert(PressureSystem::new(net.owned.clone(), &self.solver, comm)?),
+                None => {
+                    let mut s = PressureSystem::new(net.owned.clone(), &self.solver, comm)?;
+                    // A Newton iteration corrects a linear solve that stagnates short of the
+                    // tolerance (both methods tried); a single pass takes it as the step's pressure.
+                    s.inexact = if max_iter > 1 { INEXACT_SOLVE.max(self.solver.tolerance) } else { 0.0 };
+                    self.system.insert(s)
+                }
             };
             // Which couplings the matrix holds: per throat, bit 0 the row of its first unit, bit 1
             // the row of its second (owned, free, to a free neighbour, conducting).
@@ -534,6 +545,8 @@ impl DynamicFlow {
                 tot.solves += 1;
                 tot.iterations += rep.solve.iterations as u64;
                 tot.setups += (!rep.solve.setup_reused) as u64;
+                tot.gmres_fallbacks += rep.fallback as u64;
+                tot.inexact_solves += rep.inexact as u64;
                 tot.setup_s += rep.solve.setup_time_s;
                 tot.solve_s += rep.solve.solve_time_s;
                 tot.build_s += built;
@@ -688,8 +701,16 @@ impl DynamicFlow {
         for i in 0..n {
             match self.tp.role[i] {
                 Role::Closed => continue,
-                Role::Reservoir(_) => {
+                Role::Reservoir(w) => {
+                    // Kept full by its reservoir: the water its change of volume and its grains'
+                    // sink ask for comes in through the wall.
                     st.pressure[i] = p_new[i];
+                    let a = dt * zero(&src.absorption, i);
+                    self.book.out[w].add(-(v1[i] - st.water[i] + a));
+                    self.book.absorbed.add(a);
+                    st.water[i] = v1[i];
+                    st.saturation[i] = 1.0;
+                    st.phase[i] = UnitPhase::Saturated;
                     continue;
                 }
                 Role::Free => {}
@@ -1108,6 +1129,10 @@ struct Pattern {
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct SolverTotals {
     pub solves: u64,
+    /// Solves whose conjugate gradients failed and that GMRES completed (or took inexact).
+    pub gmres_fallbacks: u64,
+    /// Solves whose iterate was taken short of the tolerance, within [`INEXACT_SOLVE`].
+    pub inexact_solves: u64,
     pub iterations: u64,
     pub setups: u64,
     pub setup_s: f64,

@@ -14,6 +14,11 @@ pub struct SystemReport {
     pub solve: SolveReport,
     /// Whether the matrix values were replaced in place (same pattern as the previous solve).
     pub matrix_in_place: bool,
+    /// Whether the main method failed and the GMRES fallback gave the solution.
+    pub fallback: bool,
+    /// Whether the fallback too stopped short of the tolerance and its iterate was taken, its
+    /// residual within [`PressureSystem::inexact`].
+    pub inexact: bool,
 }
 
 /// A distributed linear system `A x = b` over the owned rows of every rank, kept across solves.
@@ -24,6 +29,14 @@ pub struct PressureSystem {
     rhs: DistVector,
     x: DistVector,
     solver: Solver,
+    /// Restarted GMRES with the same AMG, built at the first solve the main method fails
+    /// (conjugate gradients break down where round-off or a degenerate unit leaves the matrix
+    /// short of positive definite).
+    fallback: Option<Solver>,
+    /// Relative residual [-] at which the fallback's iterate is taken when it too stops short of
+    /// the tolerance (0: never). A Newton iteration on a conservative flux form can: its next
+    /// pass corrects the rest, and the water stays conserved whatever the pressures.
+    pub inexact: f64,
     in_place: bool,
 }
 
@@ -42,7 +55,7 @@ impl PressureSystem {
         let solver = Solver::new(&ctx, settings.clone())?;
         let rhs = DistVector::zeros(&part)?;
         let x = DistVector::zeros(&part)?;
-        Ok(Self { ctx, part, matrix: None, rhs, x, solver, in_place: false })
+        Ok(Self { ctx, part, matrix: None, rhs, x, solver, fallback: None, inexact: 0.0, in_place: false })
     }
 
     /// Rows of this rank.
@@ -80,8 +93,38 @@ impl PressureSystem {
         let m = self.matrix.as_ref().expect("set_matrix before solve");
         self.rhs.set_local(b)?;
         self.x.set_local(x0)?;
-        let solve = self.solver.solve(m, &self.rhs, &mut self.x)?;
-        Ok((self.x.to_local()?, SystemReport { solve, matrix_in_place: self.in_place }))
+        let (mut fallback, mut inexact) = (false, false);
+        let solve = match self.solver.solve(m, &self.rhs, &mut self.x) {
+            Ok(s) => s,
+            // Conjugate gradients that stop short (no convergence, a non-finite iterate): once
+            // more from x0 with GMRES, which needs no positive definiteness; its failure is the
+            // caller's to handle (a shorter step).
+            Err(crate::linalg::LinalgError::NoConvergence { .. } | crate::linalg::LinalgError::NonFinite { .. })
+                if self.solver.settings().method == crate::linalg::Method::Pcg =>
+            {
+                if self.fallback.is_none() {
+                    let mut s = self.solver.settings().clone();
+                    s.method = crate::linalg::Method::Gmres { restart: 50 };
+                    self.fallback = Some(Solver::new(&self.ctx, s)?);
+                }
+                self.x.set_local(x0)?;
+                let f = self.fallback.as_mut().expect("built above");
+                let r = f.solve(m, &self.rhs, &mut self.x);
+                // The fallback's setup is of this matrix only.
+                f.reset_setup();
+                fallback = true;
+                match r {
+                    Ok(r) => r,
+                    Err(crate::linalg::LinalgError::NoConvergence { iterations, residual }) if residual <= self.inexact => {
+                        inexact = true;
+                        SolveReport { iterations, relative_residual: residual, setup_time_s: 0.0, solve_time_s: 0.0, setup_reused: false }
+                    }
+                    Err(e) => return Err(e.into()),
+                }
+            }
+            Err(e) => return Err(e.into()),
+        };
+        Ok((self.x.to_local()?, SystemReport { solve, matrix_in_place: self.in_place, fallback, inexact }))
     }
 
     /// Drops the AMG setup: the next solve builds a new one.

@@ -191,11 +191,47 @@ pub fn point_set(
     }
     pts.sort_unstable_by_key(|p| p.0);
     pts.dedup_by_key(|p| p.0);
+    cap_wall_weights(&mut pts, grains);
     PointSet {
         gid: pts.iter().map(|p| p.0).collect(),
         pos: pts.iter().map(|p| p.1).collect(),
         radius: pts.iter().map(|p| p.2).collect(),
         weight: pts.iter().map(|p| p.3).collect(),
+    }
+}
+
+/// Caps the weight of every wall vertex so that it hides no grain: grain i keeps its centre in its
+/// own power cell against wall vertex p when w_p < |x_i - p|^2 + R_i^2, which R_g^2 (the weight of
+/// the grain g it was projected from) meets whenever the grains are equal, but not for a small
+/// grain beside the wall under a large grain's projection (a polydisperse bed). Only grains within
+/// R_g of p can bind, found on a grid of cells one largest radius wide; with equal grains no weight
+/// changes.
+fn cap_wall_weights(pts: &mut [(u64, [f64; 3], f64, f64)], grains: &[GrainPoint]) {
+    let r_max = grains.iter().map(|g| g.radius).fold(0.0, f64::max);
+    if !(r_max > 0.0 && r_max.is_finite()) {
+        return;
+    }
+    let key = |p: &[f64; 3]| p.map(|x| (x / r_max).floor() as i64);
+    let mut grid: rustc_hash::FxHashMap<[i64; 3], Vec<u32>> = rustc_hash::FxHashMap::default();
+    for (j, g) in grains.iter().enumerate() {
+        grid.entry(key(&g.pos)).or_default().push(j as u32);
+    }
+    for p in pts.iter_mut().filter(|p| p.2 == 0.0 && p.3 > 0.0) {
+        let k = key(&p.1);
+        let mut cap = f64::INFINITY;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    for &j in grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]).map_or(&[][..], |v| &v[..]) {
+                        let g = &grains[j as usize];
+                        let d2 = (0..3).map(|a| (g.pos[a] - p.1[a]).powi(2)).sum::<f64>();
+                        cap = cap.min(d2 + g.radius * g.radius);
+                    }
+                }
+            }
+        }
+        // The grain it came from bounds it by R_g^2 + h_g^2 > R_g^2: no change for it alone.
+        p.3 = p.3.min(cap * (1.0 - 1e-9));
     }
 }
 

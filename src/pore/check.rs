@@ -69,6 +69,8 @@ pub struct VolumeChecks {
     pub triple_overlap: f64,
     /// The part of the lenses beyond a wall, which the caps count a second time [m^3].
     pub wall_lens: f64,
+    /// The smallest triple of grain ids with a common point, if any (for the message).
+    pub first_triple: Option<[u64; 3]>,
 }
 
 impl VolumeChecks {
@@ -125,7 +127,15 @@ impl VolumeChecks {
             let hidden = if self.hidden_grains > 0 {
                 format!("{} grains are hidden in the triangulation (a grain inside another, or larger than the box) and bring no solid to the cells", self.hidden_grains)
             } else {
-                "an overlapping pair is not an edge of the triangulation: a point lies in three grains (overlaps beyond about 13 % of a diameter)".into()
+                match self.first_triple {
+                    Some([a, b, c]) => format!(
+                        "an overlapping pair is not an edge of the triangulation: a point lies in three grains (grains {a}, {b} and {c} have a common point), \
+                         overlaps beyond about 13 % of a diameter, where pairwise lenses no longer give the solid volume (docs/method.md §4.3)"
+                    ),
+                    None => "an overlapping pair is not an edge of the triangulation, though no three grains share a point: a pair overlapping by far more than \
+                             a contact does (a grain nearly inside another), or grains beyond two walls at a corner of the box (docs/method.md §4.3)"
+                        .into(),
+                }
             };
             return fail(
                 "the cells' void volume against the box volume less the grains' solid volume",
@@ -197,12 +207,16 @@ impl VolumeChecks {
 /// [`geom::triple_ball_volume`]) and, for every overlapping pair that crosses a wall, the part of
 /// its lens beyond the wall ([`geom::lens_beyond_plane`]), which the two caps count again. Points
 /// in four grains are counted in several triples, so the sum is an upper estimate there.
-pub fn solid_volume(owned: usize, all: &[GrainPoint], walls: &WallPlanes) -> (ExactSum, [ExactSum; 2]) {
+///
+/// The third value is the triple of grain ids (sorted, the smallest such triple) of the first
+/// three grains with a common point, if any.
+pub fn solid_volume(owned: usize, all: &[GrainPoint], walls: &WallPlanes) -> (ExactSum, [ExactSum; 2], Option<[u64; 3]>) {
     let mut v = ExactSum::new();
     let mut bound = [ExactSum::new(), ExactSum::new()];
+    let mut first: Option<[u64; 3]> = None;
     let d_max = 2.0 * all.iter().map(|g| g.radius).fold(0.0, f64::max);
     if !(d_max > 0.0 && d_max.is_finite()) {
-        return (v, bound);
+        return (v, bound, first);
     }
     let key = |p: &[f64; 3]| p.map(|x| (x / d_max).floor() as i64);
     let mut grid: FxHashMap<[i64; 3], Vec<u32>> = FxHashMap::default();
@@ -257,11 +271,14 @@ pub fn solid_volume(owned: usize, all: &[GrainPoint], walls: &WallPlanes) -> (Ex
                 if d_bc < b.radius + c.radius && balls_meet([a, b, c]) {
                     let p = [a, b, c].map(|g| Vector3::from(g.pos));
                     bound[0].add(geom::triple_ball_volume(&p, &[a.radius, b.radius, c.radius]));
+                    let mut ids = [a.id, b.id, c.id];
+                    ids.sort_unstable();
+                    first = Some(first.map_or(ids, |f| f.min(ids)));
                 }
             }
         }
     }
-    (v, bound)
+    (v, bound, first)
 }
 
 /// Whether three pairwise overlapping balls have a common point. Their intersection is convex and
@@ -314,7 +331,7 @@ pub fn balls_meet(g: [&GrainPoint; 3]) -> bool {
 /// hidden grains (for the message). The unit-level figures are those of the cells until
 /// [`VolumeChecks::add_units`] sets them.
 pub fn gather_cells(walls: &WallPlanes, cells: &[CellRec], owned: usize, all: &[GrainPoint], hidden_grains: u64, comm: &Comm) -> VolumeChecks {
-    let (solid, [triple, wall]) = solid_volume(owned, all, walls);
+    let (solid, [triple, wall], first) = solid_volume(owned, all, walls);
     let mut sums = [ExactSum::new(), ExactSum::new(), solid, triple, wall];
     for c in cells {
         sums[0].add(c.tet_volume);
@@ -329,8 +346,20 @@ pub fn gather_cells(walls: &WallPlanes, cells: &[CellRec], owned: usize, all: &[
         triple_overlap: sums[3].value(),
         wall_lens: sums[4].value(),
         hidden_grains,
+        first_triple: if sums[3].value() > 0.0 { smallest_triple(first, comm) } else { None },
         ..Default::default()
     }
+}
+
+/// The lexicographically smallest of the ranks' triples (collective).
+fn smallest_triple(mine: Option<[u64; 3]>, comm: &Comm) -> Option<[u64; 3]> {
+    let m = mine.unwrap_or([u64::MAX; 3]);
+    let mut out = [u64::MAX; 3];
+    for k in 0..3 {
+        let candidate = if m[..k] == out[..k] { m[k] } else { u64::MAX };
+        out[k] = comm.min_u64(candidate);
+    }
+    (out[0] != u64::MAX).then_some(out)
 }
 
 impl VolumeChecks {
@@ -375,6 +404,7 @@ mod tests {
             hidden_grains: 0,
             triple_overlap: 0.0,
             wall_lens: 0.0,
+            first_triple: None,
         }
     }
 

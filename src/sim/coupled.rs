@@ -46,6 +46,10 @@ pub const SERIES: &str = "coupled_series";
 /// water is used up.
 const USED_UP: f64 = 1e-6;
 
+/// Growth left to every grain, over its whole range, below which the run ends: the grains are at
+/// R_max (Eq. 12 approaches it exponentially).
+const AT_MAX: f64 = 1e-3;
+
 /// Slack [in powers of two] of the choice of the interval against the flow's own next step.
 const INTERVAL_SLACK: f64 = 1e-6;
 
@@ -102,6 +106,8 @@ pub struct CoupledStage {
     /// Largest void volume seen that pairwise overlaps count too much, relative to the void
     /// volume (`pore::VolumeChecks::overlap_excess`) [-].
     pub overlap_excess_max: f64,
+    /// Largest (R_max - R) / (R_max - R0) of the grains at the start of the interval [-].
+    growth_left: f64,
     /// Why the run ended, in words.
     pub end_reason: Option<String>,
     /// The sources and the new network of stage 3, for stage 4.
@@ -132,6 +138,7 @@ impl CoupledStage {
             wetted_area_fraction: f64::NAN,
             grain_balance_max: 0.0,
             overlap_excess_max: 0.0,
+            growth_left: 1.0,
             end_reason: None,
             pending: None,
         };
@@ -157,7 +164,14 @@ impl CoupledStage {
         let t = Instant::now();
         let d = flow.dynamic();
         let (net, tp) = (&d.tp.net, &d.tp);
-        let wet = |u: u64| net.local(u).is_some_and(|i| tp.role[i] == Role::Free && tp.state.phase[i] != UnitPhase::Drained);
+        // A unit next to a water reservoir is always wet (the reservoir keeps it full).
+        let wet = |u: u64| {
+            net.local(u).is_some_and(|i| match tp.role[i] {
+                Role::Free => tp.state.phase[i] != UnitPhase::Drained,
+                Role::Reservoir(_) => true,
+                Role::Closed => false,
+            })
+        };
         let cells: Vec<(&CellRec, u64)> = flow.pores.cells_of_owned_units().collect();
         self.cell_unit = cells.iter().map(|(_, u)| net.local(*u).expect("an owned unit is in the network")).collect();
         let (surfaces, partials) = coupling::grain_surfaces(cells.iter().map(|(c, u)| (*c, wet(*u))));
@@ -176,6 +190,11 @@ impl CoupledStage {
         }
         own.sort_unstable_by_key(|e| e.0);
         comm.sum_in_place(&mut area);
+        // How far the grain farthest from R_max still has to grow, over its whole range.
+        let ratio = sim.case.swelling.as_ref().map_or(1.0, |s| s.max_radius_ratio);
+        let mut left = [(0..g.owned).map(|i| (ratio * g.dry_radius[i] - g.radius[i]) / ((ratio - 1.0) * g.dry_radius[i])).fold(0.0f64, f64::max)];
+        comm.max_in_place(&mut left);
+        self.growth_left = left[0];
         self.wetted_area_fraction = if area[1] > 0.0 { area[0] / area[1] } else { 0.0 };
         growth.per_grain = coupling::share_with_neighbours(&own, comm);
         // The interval.
@@ -337,6 +356,8 @@ impl CoupledStage {
             Some("the pore water is used up")
         } else if self.grows && self.wetted_area_fraction == 0.0 {
             Some("no grain touches pore water any more")
+        } else if self.grows && self.growth_left < AT_MAX {
+            Some("every grain has reached R_max")
         } else if !self.grows && flow.last.invaded == 0 && flow.last.max_ds < 1e-9 && self.intervals > 1 {
             Some("nothing changes any more (no swelling, the flow at rest)")
         } else if sim.time >= end_time * (1.0 - 1e-12) {
@@ -658,11 +679,16 @@ struct Remapped {
 fn remap_onto_new(sim: &Simulation, flow: &FlowStage, pts: &[GrainPoint], cell_unit: &[usize], cell_sink: &[f64], comm: &Comm) -> Result<Remapped, SimError> {
     let d = flow.dynamic();
     let (net, st) = (&d.tp.net, &d.tp.state);
-    // The old cells' loads: each unit's water split over its cells by volume.
+    // The old cells' loads: each unit's water split over its cells by their void, counted as
+    // max(V_void, 0) for water and start volume alike. A sliver cell keeps its V_void <= 0 in the
+    // unit's volume, but as a load it would break 0 <= water <= volume: mixed through the grains
+    // with the loads of cells of other saturations, a negative volume with less water leaves more
+    // water than volume, which a saturated new unit truncated and a unit with no start volume lost
+    // (0.3 % of the water per rebuild of scene #3, before).
     let cells: Vec<(&CellRec, u64)> = flow.pores.cells_of_owned_units().collect();
     let mut unit_void = vec![0.0; net.n_owned()];
     for (k, (c, _)) in cells.iter().enumerate() {
-        unit_void[cell_unit[k]] += c.void_volume;
+        unit_void[cell_unit[k]] += c.void_volume.max(0.0);
     }
     let mut w_before = [ExactSum::new()];
     for &w in &st.water[..net.n_owned()] {
@@ -673,10 +699,11 @@ fn remap_onto_new(sim: &Simulation, flow: &FlowStage, pts: &[GrainPoint], cell_u
         .enumerate()
         .map(|(k, (c, _))| {
             let i = cell_unit[k];
-            let share = if unit_void[i] > 0.0 { c.void_volume / unit_void[i] } else { 0.0 };
+            let void = c.void_volume.max(0.0);
+            let share = if unit_void[i] > 0.0 { void / unit_void[i] } else { 0.0 };
             let mut l = [0.0; LOAD_LEN];
             l[load::WATER] = st.water[i] * share;
-            l[load::VOLUME] = c.void_volume;
+            l[load::VOLUME] = void;
             l[load::SINK] = cell_sink[k];
             l[load::PRESSURE_VOLUME] = st.pressure[i] * c.void_volume.max(0.0);
             l[load::INTERFACE] = (st.phase[i] == UnitPhase::Interface) as u8 as f64;
@@ -759,8 +786,18 @@ fn settle_phases(d: &mut crate::flow::DynamicFlow, comm: &Comm) {
     let n = d.tp.net.n_owned();
     let s_min = d.settings.residual_saturation;
     for i in 0..n {
-        if d.tp.role[i] != Role::Free {
-            continue;
+        match d.tp.role[i] {
+            Role::Free => {}
+            Role::Closed => continue,
+            Role::Reservoir(wall) => {
+                // Kept full by its reservoir, through its wall.
+                let (v, st) = (d.tp.net.units[i].volume, &mut d.tp.state);
+                d.book.out[wall].add(-(v - st.water[i]));
+                st.water[i] = v;
+                st.saturation[i] = 1.0;
+                st.phase[i] = UnitPhase::Saturated;
+                continue;
+            }
         }
         let v = d.tp.net.units[i].volume;
         let st = &mut d.tp.state;

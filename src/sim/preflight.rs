@@ -280,7 +280,8 @@ fn check_time_step(case: &Case, critical_dt: f64, rayleigh_dt: f64, dt: f64, war
         "the time step {dt:e} s is {ratio:.3} x the Rayleigh critical step {rayleigh_dt:e} s of the smallest grain; \
          above {MAX_RAYLEIGH_FRACTION} x the shipped dry packing diverges (docs/case-reference.md)"
     );
-    if !(ratio <= MAX_RAYLEIGH_FRACTION) {
+    // With a relative slack of round-off: safety 0.4 of the Rayleigh step itself is allowed.
+    if !(ratio <= MAX_RAYLEIGH_FRACTION * (1.0 + 1e-12)) {
         return Err(match case.dem.time_step {
             Some(t) => bad("dem.time_step", t, format!("{why}: a time step <= {dt_max:e} s works")),
             None => bad(
