@@ -134,6 +134,11 @@ pub struct DynamicFlow {
     pub picard_iterations: u64,
     /// Linear solves that failed and were retried with a shorter step.
     pub failed_solves: u64,
+    /// Per owned unit: the water a unit that flipped to full in a rejected attempt still has to
+    /// draw from its neighbours [m^3] (its water was set to V at the flip). The redone step takes
+    /// it through the pressure equation as a sink of debt / dt, so the flip creates no water;
+    /// cleared when a step is accepted (booked as truncation only for a unit the step held fixed).
+    fill_debt: Vec<f64>,
     /// Held saturated units (no path to air or a reservoir) whose grains took more water than their
     /// volume gave up: they desaturate (an interface appears) rather than water being created.
     pub desaturated_held: u64,
@@ -209,6 +214,7 @@ impl DynamicFlow {
             drains: 0,
             picard_iterations: 0,
             failed_solves: 0,
+            fill_debt: Vec::new(),
             desaturated_held: 0,
             solver_totals: SolverTotals::default(),
             book,
@@ -308,6 +314,21 @@ impl DynamicFlow {
         (fixed.iter().map(|&x| x != 0.0).collect(), cl.floating_units)
     }
 
+    /// The fill debt of owned unit `i` [m^3] ([`Self::fill_debt`]).
+    fn debt(&self, i: usize) -> f64 {
+        self.fill_debt.get(i).copied().unwrap_or(0.0)
+    }
+
+    /// Clears the fill debts, booking as created water (flip truncation) those of the units that
+    /// did not draw theirs: the ones `drew` says no for (held fixed in the accepted step), or all.
+    fn settle_debts(&mut self, drew: Option<&[bool]>) {
+        for (i, d) in std::mem::take(&mut self.fill_debt).into_iter().enumerate() {
+            if d != 0.0 && !drew.is_some_and(|f| f[i]) {
+                self.book.truncate(Truncation::Flip, -d);
+            }
+        }
+    }
+
     /// The pressure a fixed unit holds in the step ending at `t1` \[Pa\].
     fn fixed_pressure(&self, i: usize, t1: f64) -> f64 {
         match self.tp.role[i] {
@@ -330,11 +351,15 @@ impl DynamicFlow {
                 Err(FlowError::Linalg(e @ (LinalgError::NoConvergence { .. } | LinalgError::NonFinite { .. } | LinalgError::Hypre { .. }))) => {
                     self.failed_solves += 1;
                     if self.dt * 0.5 < self.settings.min_time_step {
+                        self.settle_debts(None);
                         return Err(FlowError::Linalg(e));
                     }
                     Attempt::Rejected { shorter: 0.5 * self.dt, unit: u64::MAX, cause: RejectCause::Solver }
                 }
-                Err(e) => return Err(e),
+                Err(e) => {
+                    self.settle_debts(None);
+                    return Err(e);
+                }
             };
             match attempt {
                 Attempt::Accepted(mut rep) => {
@@ -347,6 +372,7 @@ impl DynamicFlow {
                     self.rejected_by[cause as usize] += 1;
                     self.dt = shorter;
                     if self.dt < self.settings.min_time_step || rejected > MAX_ATTEMPTS {
+                        self.settle_debts(None);
                         return Err(FlowError::StepTooShort { dt: self.dt, min: self.settings.min_time_step, unit, time: self.time });
                     }
                 }
@@ -398,6 +424,8 @@ impl DynamicFlow {
         let s_min = self.settings.residual_saturation;
         let p_air = self.tp.p_air;
         let interface = |i: usize| !fixed[i] && !closing[i] && st.phase[i] == UnitPhase::Interface;
+        let fill_debt = &self.fill_debt;
+        let debt = |i: usize| fill_debt.get(i).copied().unwrap_or(0.0);
         // The iterates: pressure of every local unit, saturation of the owned interface units.
         let mut p_m: Vec<f64> = (0..nl).map(|i| if fixed[i] { pfix[i] } else { st.pressure[i] }).collect();
         let mut s_m: Vec<f64> = st.saturation[..n].to_vec();
@@ -485,9 +513,9 @@ impl DynamicFlow {
                     if interface(i) {
                         rhs[i] += -(v1[i] * s_m[i] - st.water[i]) / dt - a;
                     } else if closing[i] {
-                        rhs[i] += -(v1[i] - st.water[i]) / dt - a;
+                        rhs[i] += -(v1[i] - st.water[i]) / dt - a - debt(i) / dt;
                     } else {
-                        rhs[i] += -d - a;
+                        rhs[i] += -d - a - debt(i) / dt;
                     }
                 }
                 rhs[i] /= sq[i];
@@ -657,7 +685,15 @@ impl DynamicFlow {
                 // At s = 1 it is full: saturated; at s = 0 it is empty: drained with no water.
                 let full = st.saturation[i] > 0.5;
                 let w = if full { v } else { 0.0 };
-                self.book.truncate(Truncation::Flip, st.water[i] - w);
+                if full {
+                    // What it lacked comes from its neighbours in the redone step.
+                    if self.fill_debt.len() < n {
+                        self.fill_debt.resize(n, 0.0);
+                    }
+                    self.fill_debt[i] += w - st.water[i];
+                } else {
+                    self.book.truncate(Truncation::Flip, st.water[i] - w);
+                }
                 st.water[i] = w;
                 st.saturation[i] = w / v;
                 st.phase[i] = if full { UnitPhase::Saturated } else { UnitPhase::Drained };
@@ -678,7 +714,11 @@ impl DynamicFlow {
         if accuracy && max_ds > 2.0 * ds_max {
             return Ok(Attempt::Rejected { shorter: dt * (0.9 * ds_max / max_ds).clamp(0.05, 0.5), unit: u64::MAX, cause: RejectCause::Accuracy });
         }
-        // Accepted: commit.
+        // Accepted: commit. A unit in the system drew its fill debt through the fluxes (w_new).
+        if !self.fill_debt.is_empty() {
+            let drew: Vec<bool> = (0..n).map(|i| !fixed[i]).collect();
+            self.settle_debts(Some(&drew));
+        }
         let laws: Vec<Option<crate::pore::shape::PcS>> = (0..n).map(|i| self.law(i)).collect();
         let st = &mut self.tp.state;
         for w in 0..6 {
@@ -894,7 +934,7 @@ impl DynamicFlow {
         }
         for (i, wi) in w.iter_mut().enumerate() {
             if self.tp.role[i] == Role::Free {
-                *wi -= dt * src.absorption.get(i).copied().unwrap_or(0.0);
+                *wi -= dt * src.absorption.get(i).copied().unwrap_or(0.0) + self.debt(i);
             }
         }
         (w, out)
