@@ -350,8 +350,8 @@ impl DynamicFlow {
                 // floor is reached does it stop the run.
                 Err(FlowError::Linalg(e @ (LinalgError::NoConvergence { .. } | LinalgError::NonFinite { .. } | LinalgError::Hypre { .. }))) => {
                     self.failed_solves += 1;
+                    self.settle_debts(None);
                     if self.dt * 0.5 < self.settings.min_time_step {
-                        self.settle_debts(None);
                         return Err(FlowError::Linalg(e));
                     }
                     Attempt::Rejected { shorter: 0.5 * self.dt, unit: u64::MAX, cause: RejectCause::Solver }
@@ -368,6 +368,12 @@ impl DynamicFlow {
                     return Ok(rep);
                 }
                 Attempt::Rejected { shorter, unit, cause } => {
+                    // A fill debt gets the redone step: drawn over ever shorter steps its sink
+                    // would grow as 1/dt and drive the step to its floor (seen on stiff grains),
+                    // so any other rejection books it as the flip's truncation, as before debts.
+                    if cause != RejectCause::Flip {
+                        self.settle_debts(None);
+                    }
                     rejected += 1;
                     self.rejected_by[cause as usize] += 1;
                     self.dt = shorter;
