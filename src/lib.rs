@@ -8,7 +8,7 @@
 //! Modules follow the physics stages, dependencies pointing one way:
 //! [`case`] (typed input) -> [`dem`] -> [`tri`] (regular triangulation) -> [`pore`] (pore units)
 //! -> [`flow`] (pressure) -> [`sim`] (the time loop and protocols) -> [`io`] (HDF5, XDMF, text
-//! packings, summaries), with [`par`] (communicator and reductions) and [`linalg`] (hypre, faer)
+//! packings, summaries) -> [`post`] (figures from a run's output), with [`par`] (communicator and reductions) and [`linalg`] (hypre, faer)
 //! underneath. The binary (`src/main.rs`) holds no physics.
 
 // Units are written in brackets after each quantity (`/// Young's modulus [Pa]`). A unit that is a
@@ -23,6 +23,7 @@ pub mod io;
 pub mod linalg;
 pub mod par;
 pub mod pore;
+pub mod post;
 pub mod sim;
 pub mod swell;
 pub mod tri;

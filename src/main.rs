@@ -57,6 +57,31 @@ enum Command {
         #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "-")]
         json: Option<PathBuf>,
     },
+    /// Draw the figures of one or several runs (the paper's Figs. 5-11, drainage pc-S and Sw(t),
+    /// the water balance, section maps of saturation and pressure) as PNG and SVG, fit Eq. 22 to
+    /// each swelling run and write alpha_exp into its summary.json. Serial (rank 0 draws).
+    Plot {
+        /// Run output folders (each with summary.json and its HDF5 file).
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Folder for the figures; default RUN/figures for one run, PARENT/figures for several
+        /// (the first run's parent).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Normal of the vertical section of the maps: x or y.
+        #[arg(long, default_value = "y", value_parser = ["x", "y"])]
+        section_axis: String,
+        /// Position of the section along its normal [m]; default the middle of the bed.
+        #[arg(long, value_name = "M")]
+        section_at: Option<f64>,
+        /// Times of the map panels [s], comma-separated (the nearest flow snapshot each); default
+        /// spread over the run.
+        #[arg(long, value_delimiter = ',', value_name = "T,...")]
+        times: Option<Vec<f64>>,
+        /// Most panels in a section map.
+        #[arg(long, default_value_t = 6)]
+        panels: usize,
+    },
     /// DEM benchmark: run a case (by default cases/bench-dem.toml) without per-step output and report
     /// grain-steps per second.
     Bench {
@@ -177,6 +202,29 @@ fn dispatch(cli: Cli, comm: &Comm) -> Result<Done, String> {
             c.output.final_packing = false;
             c.output.progress_interval_s = f64::INFINITY;
             run_case(c, Some(out), true, None, comm, "bench")
+        }
+        Some(Command::Plot { runs, out, section_axis, section_at, times, panels }) => {
+            if !root {
+                return Ok(Done::Finished);
+            }
+            let out = out.unwrap_or_else(|| match runs.as_slice() {
+                [one] => one.join("figures"),
+                _ => runs[0].parent().unwrap_or(Path::new(".")).join("figures"),
+            });
+            let section = swell_hpc::post::SectionOptions { axis: if section_axis == "x" { 0 } else { 1 }, at: section_at, times, max_panels: panels };
+            let rep = swell_hpc::post::plot(&runs, &swell_hpc::post::PlotOptions { out: out.clone(), section }).map_err(|e| e.to_string())?;
+            for (name, fit) in &rep.fits {
+                match fit {
+                    Ok(f) if f.at_bound => println!("{name}: alpha_exp at the fit's bound {} (f_w(S) is a step; Eq. 22, {} points, rms {:.3e})", f.alpha, f.points, f.rms),
+                    Ok(f) => println!("{name}: alpha_exp = {:.4} +- {:.4} (Eq. 22, {} points, rms {:.3e})", f.alpha, f.stderr, f.points, f.rms),
+                    Err(e) => println!("{name}: no alpha_exp: {e}"),
+                }
+            }
+            for n in &rep.notes {
+                eprintln!("swell-hpc plot: note: {n}");
+            }
+            println!("swell-hpc plot: {} files in {}", rep.files.len(), out.display());
+            Ok(Done::Finished)
         }
         Some(Command::Run(args)) => run_args(args, comm),
         None => run_args(cli.run, comm),

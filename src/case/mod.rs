@@ -776,6 +776,10 @@ pub struct OutputSection {
     /// Flow steps between snapshots of the per-unit flow state (pressure, saturation, phase);
     /// 0 = first and last only. Default 0.
     pub flow_snapshot_every: u64,
+    /// Also a flow snapshot (and a grain snapshot with it) each time the bed saturation has moved
+    /// by this much since the last one [-], so that a sequence of snapshots shows the air front
+    /// whatever the run's speed; 0 = off. Default 0.
+    pub flow_snapshot_saturation: f64,
     /// Wall-clock seconds between progress lines on rank 0. Default 5 s.
     pub progress_interval_s: f64,
     /// Write the final packing as text (`packing.txt`, x y z r per line, SI).
@@ -784,7 +788,7 @@ pub struct OutputSection {
 
 impl Default for OutputSection {
     fn default() -> Self {
-        Self { dir: PathBuf::from("out/case"), snapshot_every: 0, timeseries_every: 100, flow_snapshot_every: 0, progress_interval_s: 5.0, final_packing: true }
+        Self { dir: PathBuf::from("out/case"), snapshot_every: 0, timeseries_every: 100, flow_snapshot_every: 0, flow_snapshot_saturation: 0.0, progress_interval_s: 5.0, final_packing: true }
     }
 }
 

@@ -490,6 +490,7 @@ impl Case {
 
         let o = &self.output;
         positive("output.progress_interval_s", o.progress_interval_s)?;
+        between("output.flow_snapshot_saturation", o.flow_snapshot_saturation, (0.0, 1.0), "(0 = off)")?;
         if o.timeseries_every == 0 {
             return Err(bad("output.timeseries_every", 0, "must be >= 1"));
         }

@@ -11,7 +11,7 @@
 //!
 //! Every call here is collective: all ranks call it with the same arguments in the same order.
 
-use super::{open_hdf5, xdmf, IoError, OpenMode};
+use super::{meta, open_hdf5, xdmf, IoError, OpenMode};
 use crate::dem::Grains;
 use crate::par::Comm;
 use ndarray::{s, Array2};
@@ -24,6 +24,17 @@ pub enum Cell<'a> {
     F64(f64),
     U64(u64),
     Vec(&'a [f64]),
+}
+
+/// One per-unit column of a flow snapshot, this rank's rows.
+#[derive(Debug, Clone)]
+pub enum UnitColumn {
+    /// One number per unit.
+    F64(Vec<f64>),
+    /// Three numbers per unit (a position), row-major.
+    Xyz(Vec<f64>),
+    /// A code or flag per unit.
+    U8(Vec<u8>),
 }
 
 /// A snapshot already in the file.
@@ -114,7 +125,15 @@ impl RunFile {
                     }
                     let grp = fg.group(name).map_err(h)?;
                     let time = grp.attr("time").map_err(h)?.read_scalar::<f64>().map_err(h)?;
-                    info.flow_snapshots.push((name.clone(), time, grp.member_names().map_err(h)?));
+                    let mut fields = Vec::new();
+                    let mut n = 0;
+                    for f in grp.member_names().map_err(h)? {
+                        let ds = grp.dataset(&f).map_err(h)?;
+                        n = ds.shape().first().copied().unwrap_or(0);
+                        let ty = if ds.dtype().map_err(h)?.is::<u8>() { xdmf::NumType::UInt8 } else { xdmf::NumType::Float64 };
+                        fields.push((f, ty));
+                    }
+                    info.flow_snapshots.push(xdmf::FlowSnapshotInfo { group: name.clone(), time, units: n, fields });
                 }
             }
             pores = Some(info);
@@ -160,12 +179,16 @@ impl RunFile {
                     let w = v.len();
                     let ds = match existing {
                         Some(d) => d,
-                        None => grp
-                            .new_dataset::<f64>()
-                            .chunk((256, w.max(1)))
-                            .shape([hdf5::Extent::resizable(0), hdf5::Extent::fixed(w)])
-                            .create(*name)
-                            .map_err(&h)?,
+                        None => {
+                            let ds = grp
+                                .new_dataset::<f64>()
+                                .chunk((256, w.max(1)))
+                                .shape([hdf5::Extent::resizable(0), hdf5::Extent::fixed(w)])
+                                .create(*name)
+                                .map_err(&h)?;
+                            annotate(&ds, group, name, &h)?;
+                            ds
+                        }
                     };
                     ds.resize((n + 1, w)).map_err(&h)?;
                     if comm.is_root() {
@@ -196,6 +219,9 @@ impl RunFile {
         let ds_r = grp.new_dataset::<f64>().shape(total).create("radius").map_err(&h)?;
         let ds_x = grp.new_dataset::<f64>().shape((total, 3)).create("position").map_err(&h)?;
         let ds_v = grp.new_dataset::<f64>().shape((total, 3)).create("velocity").map_err(&h)?;
+        for (ds, name) in [(&ds_id, "id"), (&ds_r, "radius"), (&ds_x, "position"), (&ds_v, "velocity")] {
+            annotate(ds, "snapshots", name, &h)?;
+        }
         // Grain ids are 0..N-1, so row = id: each rank writes its grains' rows, one hyperslab per run
         // of consecutive ids (slabs of a bed numbered by height hold few, long runs).
         for run in id_runs(&order, &g.id) {
@@ -235,23 +261,26 @@ impl RunFile {
         let user = |x: &[f64; 3]| frame.to_user(x);
         unit("unit_position", 3, own.iter().flat_map(|u| user(&u.position)).collect())?;
         unit("unit_volume", 1, own.iter().map(|u| u.volume).collect())?;
-        unit("unit_cells", 1, own.iter().map(|u| u.cells as f64).collect())?;
-        unit("unit_n", 1, own.iter().map(|u| u.n as f64).collect())?;
+        let counts = |name: &str, vals: Vec<u64>| write_rows(&grp, name, nu, 1, &vals, urows.clone(), &h);
+        counts("unit_cells", own.iter().map(|u| u.cells as u64).collect())?;
+        counts("unit_n", own.iter().map(|u| u.n as u64).collect())?;
         unit("unit_body_radius", 1, own.iter().map(|u| u.body_radius).collect())?;
         unit("unit_threshold_pressure", 1, own.iter().map(|u| u.threshold_pressure).collect())?;
         unit("unit_threshold_saturation", 1, own.iter().map(|u| u.threshold_saturation).collect())?;
-        unit("unit_walls", 1, own.iter().map(|u| u.walls.bits() as f64).collect())?;
+        counts("unit_walls", own.iter().map(|u| u.walls.bits() as u64).collect())?;
         unit("unit_wall_area", 6, own.iter().flat_map(|u| u.wall_area).collect())?;
         let ot = &a.throats[..a.owned_throats];
         let t0 = a.first_throat as usize;
         let trows = t0..t0 + ot.len();
         let throat = |name: &str, k: usize, vals: Vec<f64>| write_rows(&grp, name, nt, k, &vals, trows.clone(), &h);
-        throat("throat_units", 2, ot.iter().flat_map(|t| t.units.map(|u| u as f64)).collect())?;
+        let units: Vec<u64> = ot.iter().flat_map(|t| t.units.map(|u| u as u64)).collect();
+        write_rows(&grp, "throat_units", nt, 2, &units, trows.clone(), &h)?;
         throat("throat_radius", 1, ot.iter().map(|t| t.radius).collect())?;
         throat("throat_entry_pressure", 1, ot.iter().map(|t| t.entry_pressure).collect())?;
         throat("throat_fluid_area", 1, ot.iter().map(|t| t.fluid_area).collect())?;
         throat("throat_conductance_factor", 1, ot.iter().map(|t| t.conductance_factor).collect())?;
-        throat("throat_facets", 1, ot.iter().map(|t| t.facets as f64).collect())?;
+        let facets: Vec<u64> = ot.iter().map(|t| t.facets as u64).collect();
+        write_rows(&grp, "throat_facets", nt, 1, &facets, trows.clone(), &h)?;
         if mesh {
             let (c0, oc) = (a.first_cell as usize, a.owned_cells.len());
             let crows = c0..c0 + oc;
@@ -262,8 +291,8 @@ impl RunFile {
             let cell = |name: &str, vals: Vec<f64>| write_rows(&grp, name, nc, 1, &vals, crows.clone(), &h);
             cell("cell_void_volume", a.owned_cells.iter().map(|c| c.void_volume).collect())?;
             cell("cell_tet_volume", a.owned_cells.iter().map(|c| c.tet_volume).collect())?;
-            let unit_of: Vec<f64> = a.owned_cell_units.iter().map(|&u| if u == crate::pore::units::NO_UNIT { -1.0 } else { u as f64 }).collect();
-            cell("cell_unit", unit_of)?;
+            let unit_of: Vec<i64> = a.owned_cell_units.iter().map(|&u| if u == crate::pore::units::NO_UNIT { -1 } else { u as i64 }).collect();
+            write_rows(&grp, "cell_unit", nc, 1, &unit_of, crows.clone(), &h)?;
         }
         let flow_snapshots = self.pores.take().map(|p| p.flow_snapshots).unwrap_or_default();
         self.pores = Some(xdmf::PoresInfo { units: nu, cells: if mesh { nc } else { 0 }, pressure: false, flow_snapshots });
@@ -277,7 +306,7 @@ impl RunFile {
         let grp = self.file.create_group("flow").map_err(&h)?;
         let (n, rows) = (a.total_units as usize, a.owned_unit_rows());
         write_rows(&grp, "pressure", n, 1, pressure, rows.clone(), &h)?;
-        let e: Vec<f64> = excluded.iter().map(|&x| x as u8 as f64).collect();
+        let e: Vec<u8> = excluded.iter().map(|&x| x as u8).collect();
         write_rows(&grp, "excluded", n, 1, &e, rows, &h)?;
         if let Some(p) = self.pores.as_mut() {
             p.pressure = true;
@@ -295,7 +324,7 @@ impl RunFile {
         rows: std::ops::Range<usize>,
         step: u64,
         time: f64,
-        fields: &[(&str, Vec<f64>)],
+        fields: &[(&str, UnitColumn)],
         comm: &Comm,
     ) -> Result<(), IoError> {
         let h = self.err();
@@ -308,10 +337,15 @@ impl RunFile {
         let grp = top.create_group(&name).map_err(&h)?;
         grp.new_attr::<u64>().create("step").map_err(&h)?.write_scalar(&step).map_err(&h)?;
         grp.new_attr::<f64>().create("time").map_err(&h)?.write_scalar(&time).map_err(&h)?;
-        for (field, vals) in fields {
-            write_rows(&grp, field, n_units, 1, vals, rows.clone(), &h)?;
+        for (field, col) in fields {
+            match col {
+                UnitColumn::F64(v) => write_rows(&grp, field, n_units, 1, v, rows.clone(), &h)?,
+                UnitColumn::Xyz(v) => write_rows(&grp, field, n_units, 3, v, rows.clone(), &h)?,
+                UnitColumn::U8(v) => write_rows(&grp, field, n_units, 1, v, rows.clone(), &h)?,
+            }
         }
-        info.flow_snapshots.push((name, time, fields.iter().map(|(f, _)| f.to_string()).collect()));
+        let fields = fields.iter().map(|(f, c)| (f.to_string(), if matches!(c, UnitColumn::U8(_)) { xdmf::NumType::UInt8 } else { xdmf::NumType::Float64 })).collect();
+        info.flow_snapshots.push(xdmf::FlowSnapshotInfo { group: name, time, units: n_units, fields });
         self.flush_and_refresh_sidecar(comm)
     }
 
@@ -343,7 +377,11 @@ fn append_scalar<T: hdf5::H5Type + Copy>(
 ) -> Result<(), IoError> {
     let ds = match existing {
         Some(d) => d,
-        None => grp.new_dataset::<T>().chunk(256).shape(hdf5::Extent::resizable(0)).create(name).map_err(h)?,
+        None => {
+            let ds = grp.new_dataset::<T>().chunk(256).shape(hdf5::Extent::resizable(0)).create(name).map_err(h)?;
+            annotate(&ds, &grp.name(), name, h)?;
+            ds
+        }
     };
     ds.resize(n + 1).map_err(h)?;
     if comm.is_root() {
@@ -365,15 +403,30 @@ fn write_rows<T: hdf5::H5Type + Clone>(
 ) -> Result<(), IoError> {
     if k == 1 {
         let ds = grp.new_dataset::<T>().shape(n).create(name).map_err(h)?;
+        annotate(&ds, &grp.name(), name, h)?;
         if !rows.is_empty() {
             ds.write_slice(vals, rows).map_err(h)?;
         }
     } else {
         let ds = grp.new_dataset::<T>().shape((n, k)).create(name).map_err(h)?;
+        annotate(&ds, &grp.name(), name, h)?;
         if !rows.is_empty() {
             let arr = Array2::from_shape_vec((rows.len(), k), vals.to_vec()).expect("rows x columns values");
             ds.write_slice(&arr, s![rows, ..]).map_err(h)?;
         }
+    }
+    Ok(())
+}
+
+/// Writes the `units` and `description` attributes of dataset `name` in the group at `group`
+/// (an HDF5 path or a group name) from [`meta::describe`]; a name the table does not know gets
+/// `units = "?"` (the test of the file layout fails on it). Collective.
+fn annotate(ds: &hdf5::Dataset, group: &str, name: &str, h: &impl Fn(hdf5::Error) -> IoError) -> Result<(), IoError> {
+    use hdf5::types::VarLenUnicode;
+    let m = meta::describe(meta::group_key(group), name).unwrap_or(meta::Meta { units: "?", description: "?" });
+    for (key, text) in [("units", m.units), ("description", m.description)] {
+        let v: VarLenUnicode = text.parse().expect("ASCII attribute text");
+        ds.new_attr::<VarLenUnicode>().create(key).map_err(h)?.write_scalar(&v).map_err(h)?;
     }
     Ok(())
 }

@@ -4,6 +4,7 @@
 
 pub mod checkpoint;
 pub mod h5;
+pub mod meta;
 pub mod packing_txt;
 pub mod summary;
 pub mod xdmf;

@@ -22,8 +22,36 @@ pub struct PoresInfo {
     pub cells: usize,
     /// Whether `/flow/pressure` exists.
     pub pressure: bool,
-    /// Flow snapshots: group under `/flow_snapshots`, time \[s\], field names.
-    pub flow_snapshots: Vec<(String, f64, Vec<String>)>,
+    /// Flow snapshots written so far.
+    pub flow_snapshots: Vec<FlowSnapshotInfo>,
+}
+
+/// The number type of a dataset, as XDMF names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NumType {
+    Float64,
+    UInt8,
+}
+
+impl NumType {
+    /// XDMF `NumberType` and `Precision`.
+    fn xdmf(self) -> (&'static str, u32) {
+        match self {
+            NumType::Float64 => ("Float", 8),
+            NumType::UInt8 => ("UChar", 1),
+        }
+    }
+}
+
+/// A flow snapshot in the file: its group under `/flow_snapshots`, time \[s\], number of units
+/// and fields. With a field `position` (n x 3) the snapshot carries its own unit positions (an
+/// assembly rebuilt since `/pores`); the others are one value per unit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowSnapshotInfo {
+    pub group: String,
+    pub time: f64,
+    pub units: usize,
+    pub fields: Vec<(String, NumType)>,
 }
 
 /// Writes the sidecar for the grain snapshots of `h5` (and its pore units and mesh, if any),
@@ -62,11 +90,12 @@ pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo], pores: Optio
     if let Some(p) = pores {
         let n = p.units;
         // One scalar attribute: `center` Node or Cell, `len` values at `path` in the file.
-        let attr = |s: &mut String, name: &str, center: &str, len: usize, path: &str| {
+        // `ty` is the XDMF NumberType of a dataset of 8-byte numbers: Float, UInt or Int.
+        let attr = |s: &mut String, name: &str, center: &str, len: usize, path: &str, ty: &str| {
             let _ = write!(
                 s,
                 "   <Attribute Name=\"{name}\" AttributeType=\"Scalar\" Center=\"{center}\">\n\
-                 \x20   <DataItem Dimensions=\"{len}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:{path}</DataItem>\n\
+                 \x20   <DataItem Dimensions=\"{len}\" NumberType=\"{ty}\" Precision=\"8\" Format=\"HDF\">{file}:{path}</DataItem>\n\
                  \x20  </Attribute>\n"
             );
         };
@@ -78,28 +107,43 @@ pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo], pores: Optio
              \x20   <DataItem Dimensions=\"{n} 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/pores/unit_position</DataItem>\n\
              \x20  </Geometry>\n"
         );
-        for (name, ds) in [("volume", "unit_volume"), ("n", "unit_n"), ("body_radius", "unit_body_radius"), ("threshold_pressure", "unit_threshold_pressure"), ("cells", "unit_cells")] {
-            attr(&mut s, name, "Node", n, &format!("/pores/{ds}"));
+        for (name, ds, ty) in [
+            ("volume", "unit_volume", "Float"),
+            ("n", "unit_n", "UInt"),
+            ("body_radius", "unit_body_radius", "Float"),
+            ("threshold_pressure", "unit_threshold_pressure", "Float"),
+            ("cells", "unit_cells", "UInt"),
+        ] {
+            attr(&mut s, name, "Node", n, &format!("/pores/{ds}"), ty);
         }
         if p.pressure {
-            attr(&mut s, "pressure", "Node", n, "/flow/pressure");
+            attr(&mut s, "pressure", "Node", n, "/flow/pressure", "Float");
         }
         s.push_str("  </Grid>\n");
         if !p.flow_snapshots.is_empty() {
             // The two-phase state on the pore units over time: one grid per flow snapshot.
             s.push_str("  <Grid Name=\"pore_units_flow\" GridType=\"Collection\" CollectionType=\"Temporal\">\n");
-            for (g, t, fields) in &p.flow_snapshots {
+            for fs in &p.flow_snapshots {
+                let (g, t, n) = (&fs.group, fs.time, fs.units);
+                let own = fs.fields.iter().any(|(f, _)| f == "position");
+                let geometry = if own { format!("/flow_snapshots/{g}/position") } else { "/pores/unit_position".to_string() };
                 let _ = write!(
                     s,
                     "   <Grid Name=\"{g}\" GridType=\"Uniform\">\n\
                      \x20   <Time Value=\"{t:?}\"/>\n\
                      \x20   <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\"/>\n\
                      \x20   <Geometry GeometryType=\"XYZ\">\n\
-                     \x20    <DataItem Dimensions=\"{n} 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/pores/unit_position</DataItem>\n\
+                     \x20    <DataItem Dimensions=\"{n} 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:{geometry}</DataItem>\n\
                      \x20   </Geometry>\n"
                 );
-                for f in fields {
-                    attr(&mut s, f, "Node", n, &format!("/flow_snapshots/{g}/{f}"));
+                for (f, ty) in fs.fields.iter().filter(|(f, _)| f != "position") {
+                    let (nt, prec) = ty.xdmf();
+                    let _ = write!(
+                        s,
+                        "   <Attribute Name=\"{f}\" AttributeType=\"Scalar\" Center=\"Node\">\n\
+                         \x20   <DataItem Dimensions=\"{n}\" NumberType=\"{nt}\" Precision=\"{prec}\" Format=\"HDF\">{file}:/flow_snapshots/{g}/{f}</DataItem>\n\
+                         \x20  </Attribute>\n"
+                    );
                 }
                 s.push_str("   </Grid>\n");
             }
@@ -118,8 +162,8 @@ pub fn write_grains(path: &Path, h5: &Path, snaps: &[SnapshotInfo], pores: Optio
                  \x20  </Geometry>\n",
                 v = 4 * c
             );
-            for (name, ds) in [("void_volume", "cell_void_volume"), ("unit", "cell_unit")] {
-                attr(&mut s, name, "Cell", c, &format!("/pores/{ds}"));
+            for (name, ds, ty) in [("void_volume", "cell_void_volume", "Float"), ("unit", "cell_unit", "Int")] {
+                attr(&mut s, name, "Cell", c, &format!("/pores/{ds}"), ty);
             }
             s.push_str("  </Grid>\n");
         }

@@ -441,7 +441,6 @@ impl CoupledStage {
         let deformation: Vec<f64> = (0..nl).map(|i| (r.true_net.units[i].volume - r.v0[i]) / dt_c).collect();
         let absorption: Vec<f64> = (0..n_own).map(|i| r.unit_sink[i] / dt_c).collect();
         flow.pores = r.pores;
-        flow.units_rebuilt = true;
         self.count_rebuild(&r.report);
         // The cells of the new owned units carry this interval's sinks (for the next rebuild, if
         // any, and the checks).
@@ -481,7 +480,6 @@ impl CoupledStage {
         d.tp.state.refresh_halo(&d.tp.net, comm);
         settle_phases(d, comm);
         flow.pores = r.pores;
-        flow.units_rebuilt = true;
         self.count_rebuild(&r.report);
         self.rebuilds_by[CHECKPOINT_REASON] += 1;
         Ok(())

@@ -8,7 +8,7 @@ use crate::case::{FlowModel, FlowSection};
 use crate::flow::dynamic::StepReport;
 use crate::flow::quasi_static::{self, Drainage};
 use crate::flow::{DynamicFlow, FlowNetwork, Sources, TwoPhase, UnitPhase};
-use crate::io::h5::Cell;
+use crate::io::h5::{Cell, UnitColumn};
 use crate::io::summary::Summary;
 use crate::par::Comm;
 use crate::pore::PoreState;
@@ -38,9 +38,6 @@ pub struct FlowStage {
     /// Saturation at the last pass and the time of the last change above the steady rate.
     sw_last: f64,
     pub csv: Option<std::path::PathBuf>,
-    /// Whether the units were rebuilt since the run file's assembly was written (the per-unit
-    /// snapshots then stop: their rows are that assembly's units).
-    pub units_rebuilt: bool,
     /// Largest difference of the water in the cells against the water in the units, relative to
     /// the void volume, over the run's passes (docs/method.md §9.7).
     water_in_cells_max: f64,
@@ -158,7 +155,6 @@ impl FlowStage {
             mean_radius,
             sw_last: f64::NAN,
             csv: None,
-            units_rebuilt: false,
             water_in_cells_max: 0.0,
         };
         if let Some(b) = sim.restarted.as_ref().and_then(|r| r.flow.as_ref()) {
@@ -440,21 +436,23 @@ impl FlowStage {
 
     /// The per-unit pressure, saturation and phase of the owned units to the run file (collective).
     pub fn write_snapshot(&self, sim: &Simulation, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
-        if self.units_rebuilt {
-            // The units were rebuilt: the per-unit datasets keep the first assembly's rows.
-            return Ok(());
-        }
         let tp = self.tp();
         let a = &self.pores.assembly;
         let n = tp.net.n_owned();
         let st = &tp.state;
-        let fields = vec![
-            ("pressure", st.pressure[..n].to_vec()),
-            ("saturation", st.saturation[..n].to_vec()),
-            ("phase", st.phase[..n].iter().map(|p| p.code() as f64).collect()),
-            ("interface", st.phase[..n].iter().map(|&p| (p == UnitPhase::Interface) as u8 as f64).collect()),
-            ("air_filled", st.phase[..n].iter().map(|&p| (p == UnitPhase::Drained) as u8 as f64).collect()),
+        let frame = crate::pore::Frame { origin: a.origin };
+        let own = &a.units[..a.owned_units];
+        let mut fields = vec![
+            ("pressure", UnitColumn::F64(st.pressure[..n].to_vec())),
+            ("saturation", UnitColumn::F64(st.saturation[..n].to_vec())),
+            ("phase", UnitColumn::U8(st.phase[..n].iter().map(|p| p.code()).collect())),
+            ("interface", UnitColumn::U8(st.phase[..n].iter().map(|&p| (p == UnitPhase::Interface) as u8).collect())),
+            ("air_filled", UnitColumn::U8(st.phase[..n].iter().map(|&p| (p == UnitPhase::Drained) as u8).collect())),
         ];
+        // Each snapshot carries the unit positions and volumes of its assembly: a coupled run
+        // rebuilds the units (`/pores` holds the first assembly's).
+        fields.push(("position", UnitColumn::Xyz(own.iter().flat_map(|u| frame.to_user(&u.position)).collect())));
+        fields.push(("volume", UnitColumn::F64(own.iter().map(|u| u.volume).collect())));
         let time = match &self.model {
             Model::Dynamic(d) => d.time,
             Model::QuasiStatic { .. } => sim.time,

@@ -752,6 +752,10 @@ impl Simulation {
             fl.summary(&mut extra, comm);
             if let Some(c) = &st.coupled {
                 c.summary(fl, &mut extra, comm);
+                // The paper's time scales (Eqs. 13-18) of this case, as `swell-hpc info` gives
+                // them: the run's place in the regime map of Fig. 5 (`swell-hpc plot`). Costs one
+                // saturated solve on the initial packing.
+                extra.set("time_scales", timescales::time_scales(&self.case, comm));
             }
             if let Some(c) = &fl.csv {
                 files.push(c.clone());

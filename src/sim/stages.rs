@@ -94,6 +94,9 @@ pub struct OutputStage {
     row_step: u64,
     snapshot_every: u64,
     flow_snapshot_every: u64,
+    flow_snapshot_saturation: f64,
+    /// Step and bed saturation of the last flow snapshot.
+    flow_snap: (u64, f64),
     /// Whether the run steps the grains (its DEM rows and snapshots follow the steps).
     dem: bool,
     /// The latest measurement.
@@ -107,6 +110,8 @@ impl OutputStage {
             every: o.timeseries_every,
             snapshot_every: o.snapshot_every,
             flow_snapshot_every: o.flow_snapshot_every,
+            flow_snapshot_saturation: o.flow_snapshot_saturation,
+            flow_snap: (sim.step, f64::NAN),
             dem: sim.case.run.max_steps > 0,
             coupled: false,
             row_step: sim.step,
@@ -117,7 +122,36 @@ impl OutputStage {
     /// The initial flow row and per-unit snapshot.
     pub fn start_flow(&mut self, sim: &Simulation, f: &FlowStage, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
         f.write_row(sim, io, comm)?;
-        f.write_snapshot(sim, io, comm)
+        self.flow_snapshot(sim, f, io, comm)
+    }
+
+    /// A flow snapshot now, with a grain snapshot of the same step unless one was written.
+    fn flow_snapshot(&mut self, sim: &Simulation, f: &FlowStage, io: &mut RunIo, comm: &Comm) -> Result<(), SimError> {
+        f.write_snapshot(sim, io, comm)?;
+        self.flow_snap = (sim.step, f.figures(comm).saturation);
+        if io.file.snapshots().last().map(|s| s.step) != Some(sim.step) {
+            io.file.write_snapshot(&sim.grains, sim.step, sim.time, comm)?;
+        }
+        Ok(())
+    }
+
+    /// Whether a flow snapshot is due at `step` with bed saturation `sw`: the step crossed a
+    /// multiple of `flow_snapshot_every`, or the saturation moved by `flow_snapshot_saturation`.
+    /// A restarted run measures the saturation from its first step on.
+    fn flow_snapshot_due(&mut self, step: u64, sw: impl FnOnce() -> f64) -> bool {
+        let (last, s0) = self.flow_snap;
+        let every = self.flow_snapshot_every;
+        if every > 0 && step > last && step / every > last / every {
+            return true;
+        }
+        if self.flow_snapshot_saturation > 0.0 && step > last {
+            let s = sw();
+            if s0.is_nan() {
+                self.flow_snap.1 = s;
+            }
+            return (s - self.flow_snap.1).abs() >= self.flow_snapshot_saturation;
+        }
+        false
     }
 
     /// Whether `step` writes a time-series row.
@@ -155,8 +189,8 @@ impl OutputStage {
             if ctx.series_due {
                 f.write_row(sim, io, comm)?;
             }
-            if self.flow_snapshot_every > 0 && sim.step % self.flow_snapshot_every == 0 && ctx.end.is_none() {
-                f.write_snapshot(sim, io, comm)?;
+            if ctx.end.is_none() && self.flow_snapshot_due(sim.step, || f.figures(comm).saturation) {
+                self.flow_snapshot(sim, f, io, comm)?;
             }
         }
         if !self.dem {
@@ -186,7 +220,9 @@ impl OutputStage {
             if !self.series_due(sim.step) {
                 f.write_row(sim, io, comm)?;
             }
-            f.write_snapshot(sim, io, comm)?;
+            if self.flow_snap.0 != sim.step || sim.step == 0 {
+                self.flow_snapshot(sim, f, io, comm)?;
+            }
         }
         if !self.dem {
             // A rigid scene measured its packing at the start; nothing moved since.
