@@ -59,7 +59,14 @@ pub enum FitError {
     NoData,
     #[error("every point has S = 0 or S = 1, where Eq. 22 holds for any alpha: alpha_exp is not determined")]
     Undetermined,
+    #[error("the saturations span only {0:.3} (less than {MIN_SPAN}): too little of the curve to fit Eq. 22 to")]
+    NarrowRange(f64),
 }
+
+/// Least span of the saturations (max - min) a fit needs [-]: a bed that hardly drains (no
+/// swelling, a rigid bed that keeps its water) gives points on a short piece of the curve, which
+/// any alpha passes near.
+pub const MIN_SPAN: f64 = 0.1;
 
 /// Fits Eq. 22 to the pairs (S_i, f_i); pairs with S outside [0, 1] or a non-finite value are
 /// left out.
@@ -70,6 +77,10 @@ pub fn fit_alpha(s: &[f64], f: &[f64]) -> Result<AlphaFit, FitError> {
     }
     if pts.iter().all(|&(a, _)| a == 0.0 || a == 1.0) {
         return Err(FitError::Undetermined);
+    }
+    let (lo, hi) = pts.iter().fold((1.0f64, 0.0f64), |(l, h), &(a, _)| (l.min(a), h.max(a)));
+    if hi - lo < MIN_SPAN {
+        return Err(FitError::NarrowRange(hi - lo));
     }
     let ssr = |alpha: f64| pts.iter().map(|&(a, b)| (b - wetted_fraction(a, alpha)).powi(2)).sum::<f64>();
     // Scan: 801 values, dense near 0 where the curves differ most per unit of alpha.
@@ -195,5 +206,6 @@ mod tests {
         assert_eq!(fit_alpha(&[], &[]), Err(FitError::NoData));
         assert_eq!(fit_alpha(&[1.0, 0.0, 1.0], &[1.0, 0.0, 1.0]), Err(FitError::Undetermined));
         assert_eq!(fit_alpha(&[f64::NAN, 2.0], &[0.5, 0.5]), Err(FitError::NoData));
+        assert!(matches!(fit_alpha(&[0.92, 0.925, 0.93], &[0.99, 0.99, 0.99]), Err(FitError::NarrowRange(_))));
     }
 }
