@@ -3,7 +3,7 @@
 # 3000-bead SAP packing, cases/dry-packing.toml, output in out/dry-packing/), and then shows the
 # paper: Table 1 run #3 (k0 = 1 1/s, the bed swelling from its own pore water while air enters from
 # the top) on a 400-grain bed of the same protocol, on 2 ranks, and its figures (Figs. 5-11 and the
-# section maps of the air front) in out/quickstart/run3/figures/. About 10 minutes on 2 cores.
+# section maps of the air front) in out/quickstart/figures/. About 10 minutes on 2 cores.
 #   SETUP_GRAINS (default 400) the bed of the run #3 demo; 3000 is the paper's bed (about an hour).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -15,5 +15,4 @@ mpirun -n 1 "$BIN" cases/dry-packing.toml
 GRAINS=${SETUP_GRAINS:-400}
 echo "setup: Table 1 run #3 on a $GRAINS-grain bed, 2 ranks (jobs/table1.sh; log in out/quickstart/run3.log)"
 BIN=$BIN RANKS=2 bash jobs/table1.sh out/quickstart "$GRAINS" 3
-"$BIN" plot out/quickstart/run3 --out out/quickstart/run3/figures
-echo "setup: the figures of run #3 are in out/quickstart/run3/figures/ (fig05..fig11, section maps; docs/postprocessing.md says what each is)"
+echo "setup: the figures of run #3 are in out/quickstart/figures/ (fig05..fig11, section maps; docs/postprocessing.md says what each is)"

@@ -9,7 +9,8 @@
 #     RUNS default "1 2 3 4 5" (a number N is the case runN.toml; any other word the case WORD.toml;
 #     "none" makes the bed only).
 #     Environment: RANKS (default 1) ranks per scene, BIN (default the release build) the binary,
-#     CASE_DIR (default cases/table1) where the case files are (jobs/stress.sh: cases/stress).
+#     CASE_DIR (default cases/table1) where the case files are (jobs/stress.sh: cases/stress);
+#     PLOT (default 1; 0 = none) whether `swell-hpc plot` draws the scenes that ran into OUT/figures.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-out/table1-study}
@@ -76,3 +77,15 @@ with open(sys.argv[4], "a") as f:
 PY
 done
 echo "table: $OUT/table1.md"
+# The figures of the scenes that ran (swell-hpc plot: Figs. 5-11, the water balance, section maps;
+# docs/postprocessing.md). PLOT=0 leaves them out.
+dirs=()
+for r in $RUNS; do
+  case $r in [0-9]*) name=run$r ;; *) name=$r ;; esac
+  [ -f "$OUT/$name/summary.json" ] && dirs+=("$OUT/$name")
+done
+if ((${#dirs[@]})) && [ "${PLOT:-1}" = 1 ]; then
+  "$BIN" plot "${dirs[@]}" --out "$OUT/figures" > "$OUT/plot.log" 2>&1 \
+    && { grep alpha_exp "$OUT/plot.log" || true; echo "figures: $OUT/figures"; } \
+    || echo "plot failed: $(tail -1 "$OUT/plot.log")"
+fi
