@@ -84,7 +84,9 @@ fn the_figures_of_a_coupled_run_come_from_the_run() {
     let figs = dir.path().join("figs");
     let (ok, stdout, err) = plot(&[run.to_str().unwrap(), "--out", figs.to_str().unwrap()]);
     assert!(ok, "{err}");
-    assert!(stdout.contains("alpha_exp"), "{stdout}");
+    // Sw moves by about 0.004 in this short run: too little of f_w(S) for Eq. 22, and the output
+    // says so (the fit itself: the synthetic run below).
+    assert!(stdout.contains("no alpha_exp") && stdout.contains("span only"), "{stdout}");
     for stem in ["fig05-regime-map", "fig06-pc-saturation", "fig07-swelling-rate", "fig08-interfacial-area", "fig09-saturation", "fig10-bed-height", "fig11-wetted-fraction", "water-balance"] {
         assert_eq!(png_size(&figs.join(format!("{stem}.png"))), (900, 650), "{stem}");
         let svg = std::fs::read_to_string(figs.join(format!("{stem}.svg"))).unwrap();
@@ -100,11 +102,7 @@ fn the_figures_of_a_coupled_run_come_from_the_run() {
     let last: Vec<f64> = csv.lines().last().unwrap().split(',').skip(1).map(|v| v.parse().unwrap()).collect();
     let (q, sw) = (s["final_absorption_ratio"].as_f64().unwrap(), s["final_saturation"].as_f64().unwrap());
     assert!((last[0] - q).abs() <= 1e-9 * q && (last[1] - sw).abs() <= 1e-9, "Fig. 9 ends at {last:?}, the run at ({q}, {sw})");
-    // The fit is in the summary, with its error, and the rest of the summary is unchanged.
-    let (a, e) = (s["alpha_exp"].as_f64().unwrap(), s["alpha_exp_stderr"].as_f64().unwrap());
-    assert!(a.is_finite() && e.is_finite() && e >= 0.0, "alpha_exp {a} +- {e}");
-    assert_eq!(s["final_saturation"], s0["final_saturation"]);
-    assert_eq!(s["water_balance_error"], s0["water_balance_error"]);
+    assert!(s.get("alpha_exp").is_none(), "no fit, no alpha_exp");
 
     // The Python example of docs/postprocessing.md, as printed there.
     let doc = std::fs::read_to_string(common::root().join("docs/postprocessing.md")).unwrap();
@@ -124,6 +122,45 @@ fn the_figures_of_a_coupled_run_come_from_the_run() {
     assert!(w > 100 && h > 100);
     let printed = String::from_utf8_lossy(&o.stdout);
     assert!(printed.contains("final saturation"), "{printed}");
+}
+
+/// A run folder written by hand: `summary.json` and a run file whose `/coupled_series` holds
+/// f_w(S) on Eq. 22 with alpha = 3 (and the absorption ratio), nothing else.
+fn synthetic_run(dir: &Path, alpha: f64) -> PathBuf {
+    let run = dir.join("synthetic");
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(run.join("summary.json"), "{\"case\": \"synthetic\", \"final_saturation\": 0.0}\n").unwrap();
+    let n = 200;
+    let sw: Vec<f64> = (0..n).map(|i| 1.0 - i as f64 / (n - 1) as f64).collect();
+    let fw: Vec<f64> = sw.iter().map(|&s| (-(-alpha * s).exp_m1()) / (-(-alpha).exp_m1())).collect();
+    let q: Vec<f64> = sw.iter().map(|&s| 0.6 * (1.0 - s)).collect();
+    let f = hdf5::File::create(run.join("synthetic.h5")).unwrap();
+    let g = f.create_group("coupled_series").unwrap();
+    for (name, v) in [("saturation", &sw), ("wetted_fraction", &fw), ("absorption_ratio", &q)] {
+        g.new_dataset_builder().with_data(v.as_slice()).create(name).unwrap();
+    }
+    run
+}
+
+#[test]
+fn the_fit_of_a_run_lands_in_its_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = synthetic_run(dir.path(), 3.0);
+    let figs = dir.path().join("figs");
+    let (ok, stdout, err) = plot(&[run.to_str().unwrap(), "--out", figs.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("synthetic: alpha_exp = 3.0000"), "{stdout}");
+    let s = summary(&run);
+    let (a, e) = (s["alpha_exp"].as_f64().unwrap(), s["alpha_exp_stderr"].as_f64().unwrap());
+    assert!((a - 3.0).abs() < 1e-6 && (0.0..1e-6).contains(&e), "alpha_exp {a} +- {e}");
+    assert_eq!(s["alpha_exp_points"], 200);
+    assert_eq!(s["final_saturation"], 0.0, "the rest of the summary is kept");
+    // The figures it has the series for are drawn; the others are left out with a note, not empty.
+    assert_eq!(png_size(&figs.join("fig11-wetted-fraction.png")), (900, 650));
+    assert_eq!(png_size(&figs.join("fig09-saturation.png")), (900, 650));
+    assert!(!figs.join("fig06-pc-saturation.png").exists() && err.contains("fig06-pc-saturation: no run has the series"), "{err}");
+    let manifest: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(figs.join("plot.json")).unwrap()).unwrap();
+    assert!((manifest["alpha_exp"][0]["alpha_exp"].as_f64().unwrap() - 3.0).abs() < 1e-6);
 }
 
 #[test]

@@ -142,7 +142,7 @@ pub fn plot(dirs: &[PathBuf], opts: &PlotOptions) -> Result<PlotReport, PostErro
     }
     if !wb.is_empty() {
         let axes = Axes { x: "time [s]".into(), y: "largest relative water balance error [-]".into(), y_log: true, ..Default::default() };
-        rep.files.extend(xy_chart(&out("water-balance"), "Water balance error (0 drawn at 1e-18)", &axes, &wb, &[])?);
+        chart(&mut rep, out("water-balance"), "Water balance error (0 drawn at 1e-18)", &axes, &wb, &[])?;
     }
     for (i, plan) in sections.iter().enumerate() {
         match plan {
@@ -179,15 +179,15 @@ fn coupled_figures(runs: &[RunData], names: &[String], idx: &[usize], out: &dyn 
     // Fig. 6.
     let mut a = axes(sw, "capillary pressure pc = p_air - p_w (interface units) [Pa]");
     a.x_range = sat_axis;
-    rep.files.extend(xy_chart(&out("fig06-pc-saturation"), "Fig. 6: capillary pressure against saturation", &a, &curves("saturation", "capillary_pressure_interface_avg", 1.0, 1.0), &[])?);
-    rep.files.extend(xy_chart(&out("fig07-swelling-rate"), "Fig. 7: normalised swelling rate against absorption ratio", &axes(q, "(1 / (k0 R0)) dR/dt [-]"), &curves("absorption_ratio", "normalised_swelling_rate", 1.0, 1.0), &[])?);
+    chart(rep, out("fig06-pc-saturation"), "Fig. 6: capillary pressure against saturation", &a, &curves("saturation", "capillary_pressure_interface_avg", 1.0, 1.0), &[])?;
+    chart(rep, out("fig07-swelling-rate"), "Fig. 7: normalised swelling rate against absorption ratio", &axes(q, "(1 / (k0 R0)) dR/dt [-]"), &curves("absorption_ratio", "normalised_swelling_rate", 1.0, 1.0), &[])?;
     let mut a = axes(sw, "air-water interfacial area [mm^2]");
     a.x_range = sat_axis;
-    rep.files.extend(xy_chart(&out("fig08-interfacial-area"), "Fig. 8: air-water interfacial area against saturation", &a, &curves("saturation", "interfacial_area", 1.0, 1e6), &[])?);
+    chart(rep, out("fig08-interfacial-area"), "Fig. 8: air-water interfacial area against saturation", &a, &curves("saturation", "interfacial_area", 1.0, 1e6), &[])?;
     let mut a = axes(q, sw);
     a.y_range = Some((0.0, 1.02));
-    rep.files.extend(xy_chart(&out("fig09-saturation"), "Fig. 9: saturation against absorption ratio", &a, &curves("absorption_ratio", "saturation", 1.0, 1.0), &[])?);
-    rep.files.extend(xy_chart(&out("fig10-bed-height"), "Fig. 10: bed height against absorption ratio", &axes(q, "bed height [mm]"), &curves("absorption_ratio", "bed_height", 1.0, 1e3), &[])?);
+    chart(rep, out("fig09-saturation"), "Fig. 9: saturation against absorption ratio", &a, &curves("absorption_ratio", "saturation", 1.0, 1.0), &[])?;
+    chart(rep, out("fig10-bed-height"), "Fig. 10: bed height against absorption ratio", &axes(q, "bed height [mm]"), &curves("absorption_ratio", "bed_height", 1.0, 1e3), &[])?;
     // Fig. 11 with the fits.
     let mut c11 = vec![Curve { label: "1:1".into(), points: vec![(0.0, 0.0), (1.0, 1.0)], style: Style::Dashed, color: None }];
     let mut notes = Vec::new();
@@ -208,7 +208,7 @@ fn coupled_figures(runs: &[RunData], names: &[String], idx: &[usize], out: &dyn 
         }
     }
     let a = Axes { x: sw.into(), y: "wetted solid fraction f_w [-]".into(), x_range: sat_axis, y_range: Some((0.0, 1.02)), legend_lower: true, ..Default::default() };
-    rep.files.extend(xy_chart(&out("fig11-wetted-fraction"), "Fig. 11: wetted fraction against saturation, fits of Eq. 22", &a, &c11, &notes)?);
+    chart(rep, out("fig11-wetted-fraction"), "Fig. 11: wetted fraction against saturation, fits of Eq. 22", &a, &c11, &notes)?;
     // Fig. 5.
     let (mx, my) = mirnyy_ratios();
     let (xlo, xhi, ylo, yhi) = (1e-8, 1e2, 1e-3, 1e3);
@@ -240,7 +240,19 @@ fn coupled_figures(runs: &[RunData], names: &[String], idx: &[usize], out: &dyn 
         ],
     };
     rep.notes.extend(n5.iter().cloned());
-    rep.files.extend(xy_chart(&out("fig05-regime-map"), "Fig. 5: time scales (Eqs. 13-18) at the start, f_w = 1", &a, &c5, &n5)?);
+    chart(rep, out("fig05-regime-map"), "Fig. 5: time scales (Eqs. 13-18) at the start, f_w = 1", &a, &c5, &n5)?;
+    Ok(())
+}
+
+/// Draws a chart into `rep`, or, when no run has a point for it, notes why it is left out (no
+/// empty image).
+fn chart(rep: &mut PlotReport, stem: PathBuf, title: &str, axes: &Axes, curves: &[Curve], notes: &[String]) -> Result<(), PostError> {
+    if curves.iter().all(|c| c.points.is_empty() || c.label == "1:1") {
+        let name = stem.file_name().map_or(String::new(), |f| f.to_string_lossy().into_owned());
+        rep.notes.push(format!("{name}: no run has the series it needs: left out"));
+        return Ok(());
+    }
+    rep.files.extend(xy_chart(&stem, title, axes, curves, notes)?);
     Ok(())
 }
 
@@ -276,11 +288,11 @@ fn drainage_figures(runs: &[RunData], names: &[String], idx: &[usize], out: &dyn
     }
     if !pcs.is_empty() {
         let a = Axes { x: "water saturation Sw [-]".into(), y: "capillary pressure pc [Pa]".into(), x_range: Some((0.0, 1.0)), ..Default::default() };
-        rep.files.extend(xy_chart(&out("drainage-pc-saturation"), "Drainage: capillary pressure against saturation", &a, &pcs, &[])?);
+        chart(rep, out("drainage-pc-saturation"), "Drainage: capillary pressure against saturation", &a, &pcs, &[])?;
     }
     if !swt.is_empty() {
         let a = Axes { x: "time [s]".into(), y: "water saturation Sw [-]".into(), y_range: Some((0.0, 1.02)), ..Default::default() };
-        rep.files.extend(xy_chart(&out("drainage-saturation-time"), "Drainage: saturation against time", &a, &swt, &[])?);
+        chart(rep, out("drainage-saturation-time"), "Drainage: saturation against time", &a, &swt, &[])?;
     }
     Ok(())
 }
