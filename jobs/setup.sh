@@ -3,7 +3,8 @@
 # 3000-bead SAP packing, cases/dry-packing.toml, output in out/dry-packing/), and then shows the
 # paper: Table 1 run #3 (k0 = 1 1/s, the bed swelling from its own pore water while air enters from
 # the top) on a 400-grain bed of the same protocol, on 2 ranks, and its figures (Figs. 5-11 and the
-# section maps of the air front) in out/quickstart/figures/. About 10 minutes on 2 cores.
+# section maps of the air front) in out/quickstart/figures/. After the build, 3 min 42 s on 2 cores
+# (measured 2026-12-15: the 400-grain packing, run #3 in 220 s on 2 ranks, the plot).
 #   SETUP_GRAINS (default 400) the bed of the run #3 demo; 3000 is the paper's bed (about an hour).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
