@@ -134,14 +134,7 @@ fn read_pores(h5: &std::path::Path) -> Vec<(String, Vec<f64>)> {
     names.into_iter().map(|n| {
         let ds = g.dataset(&n).unwrap();
         // Counts and ids are integers in the file; compare them as numbers.
-        let ty = ds.dtype().unwrap();
-        let v: Vec<f64> = if ty.is::<u64>() {
-            ds.read_raw::<u64>().unwrap().into_iter().map(|x| x as f64).collect()
-        } else if ty.is::<i64>() {
-            ds.read_raw::<i64>().unwrap().into_iter().map(|x| x as f64).collect()
-        } else {
-            ds.read_raw::<f64>().unwrap()
-        };
+        let v = swell_hpc::post::run::read_f64(&ds).unwrap();
         (n, v)
     }).collect()
 }
