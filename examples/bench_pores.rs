@@ -76,7 +76,7 @@ fn main() {
         t_full.push(t.elapsed().as_secs_f64());
         t_walls_tri.push(a.local.triangulation_s);
         t_geom.push(a.local.geometry_s);
-        t_merge.push(a.network.as_ref().unwrap().stats.merge_s);
+        t_merge.push(a.stats.merge_s);
         units = a.total_units;
     }
     let (a, b, c, d, e) = (median(t_tri), median(t_full), median(t_walls_tri), median(t_geom), median(t_merge));

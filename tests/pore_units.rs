@@ -57,8 +57,7 @@ fn void_volumes_sum_to_box_minus_union_of_spheres() {
     let p = packing(300, 7);
     let comm = Comm::local();
     let a = pore::build(&p.grains, &p.walls, &Slabs::single(2), &settings(), &comm).unwrap();
-    let net = a.network.as_ref().unwrap();
-    let st = &net.stats;
+    let st = &a.stats;
     let box_v = p.walls.volume();
     let expect = box_v - p.union_in_box;
     println!(
@@ -89,7 +88,7 @@ fn void_volumes_sum_to_box_minus_union_of_spheres() {
     // Excluding the wall cells (the reference code's choice) loses the void next to the walls.
     let ex = PoresSection { walls: WallCells::Excluded, ..settings() };
     let b = pore::build(&p.grains, &p.walls, &Slabs::single(2), &ex, &comm).unwrap();
-    let lost = 1.0 - b.network.as_ref().unwrap().stats.network_void_volume / st.void_volume;
+    let lost = 1.0 - b.stats.network_void_volume / st.void_volume;
     println!("excluding wall cells drops {:.1} % of the void", 100.0 * lost);
     assert!(lost > 0.1 && lost < 0.9);
 }
@@ -100,12 +99,11 @@ fn merging_does_not_depend_on_cell_order_and_hardly_on_grain_numbering() {
     let p = packing(250, 11);
     let comm = Comm::local();
     let a = pore::build(&p.grains, &p.walls, &Slabs::single(2), &settings(), &comm).unwrap();
-    let na = a.network.as_ref().unwrap();
     // The same cells handed over in any order give exactly the same units and throats.
     let mut recs = a.owned_cells.clone();
     recs.shuffle(&mut ChaCha8Rng::seed_from_u64(3));
     let nb = pore::Network::build(recs, &p.walls, a.ids, &settings());
-    assert_eq!(na.unit_of, nb.unit_of);
+    assert_eq!(a.owned_cell_units, nb.unit_of);
     let (units_b, throats_b, _) = nb.units_and_throats(a.ids, &settings());
     assert_eq!(a.units, units_b);
     assert_eq!(a.throats, throats_b);
@@ -114,7 +112,6 @@ fn merging_does_not_depend_on_cell_order_and_hardly_on_grain_numbering() {
     let n = p.grains.len() as u64;
     let rev: Vec<GrainPoint> = p.grains.iter().rev().map(|g| GrainPoint { id: n - 1 - g.id, ..*g }).collect();
     let b = pore::build(&rev, &p.walls, &Slabs::single(2), &settings(), &comm).unwrap();
-    let nc = b.network.as_ref().unwrap();
     let key = |u: &pore::PoreUnit| (u.cells, u.n, (u.volume * 1e22).round() as u64);
     let mut va: Vec<_> = a.units.iter().map(key).collect();
     let mut vc: Vec<_> = b.units.iter().map(key).collect();
@@ -123,7 +120,7 @@ fn merging_does_not_depend_on_cell_order_and_hardly_on_grain_numbering() {
     let same = va.iter().filter(|x| vc.binary_search(x).is_ok()).count();
     println!("after renumbering the grains: {} of {} units identical, {} vs {} units", same, va.len(), va.len(), vc.len());
     assert!(same as f64 >= 0.98 * va.len() as f64);
-    assert!((nc.stats.void_volume / na.stats.void_volume - 1.0).abs() < 1e-12);
+    assert!((b.stats.void_volume / a.stats.void_volume - 1.0).abs() < 1e-12);
 }
 
 fn read_pores(h5: &std::path::Path) -> Vec<(String, Vec<f64>)> {
@@ -158,7 +155,7 @@ fn two_ranks_build_the_same_assembly_as_one() {
     let s1: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(o1.join("summary.json")).unwrap()).unwrap();
     let s2: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(o2.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s2["ranks"], 2);
-    for k in ["cells", "pore_units", "throats", "merged_units", "capped_throats", "void_volume_m3", "network_void_volume_m3", "throat_radius_m_quantiles", "unit_n_quantiles"] {
+    for k in ["cells", "pore_units", "throats", "merged_units", "merge_rounds", "capped_throats", "void_volume_m3", "network_void_volume_m3", "throat_radius_m_quantiles", "unit_n_quantiles"] {
         assert_eq!(s1[k], s2[k], "{k}");
     }
     println!("1 and 2 ranks: {} cells, {} units, {} throats", s1["cells"], s1["pore_units"], s1["throats"]);

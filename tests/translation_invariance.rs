@@ -87,9 +87,9 @@ fn an_exactly_moved_packing_gives_the_same_assembly_bit_for_bit() {
         assert_eq!(a.throats, a0.throats, "t = {t}");
         assert_eq!(a.owned_cells, a0.owned_cells, "t = {t}");
         assert_eq!(a.checks, a0.checks, "t = {t}");
-        let (n, n0) = (a.network.as_ref().unwrap(), a0.network.as_ref().unwrap());
-        assert_eq!(n.unit_of, n0.unit_of);
-        assert_eq!((n.stats.void_volume, n.stats.tet_volume, n.stats.box_volume), (n0.stats.void_volume, n0.stats.tet_volume, n0.stats.box_volume));
+        assert_eq!(a.owned_cell_units, a0.owned_cell_units);
+        let (n, n0) = (&a.stats, &a0.stats);
+        assert_eq!((n.void_volume, n.tet_volume, n.box_volume), (n0.void_volume, n0.tet_volume, n0.box_volume));
         // In user coordinates the unit positions are the moved ones, to the rounding of the move.
         let f = pore::Frame { origin: a.origin };
         for (u, u0) in a.units.iter().zip(&a0.units) {

@@ -43,16 +43,17 @@ pub mod cells;
 pub mod check;
 pub mod frame;
 pub mod geom;
+pub mod merge;
 pub mod rates;
 pub mod shape;
 pub mod units;
 
-use crate::case::PoresSection;
+use crate::case::{PoresSection, WallCells};
 use crate::dem::{WallMask, WallPlanes};
 use crate::par::slab::Slabs;
 use crate::par::{Comm, ExactSum, GidHalo};
 use crate::tri::Triangulation;
-use cells::{CapShares, CellRec, GrainPoint, IdSpace, LocalCell, LocalStats, PointSet, REC_LEN};
+use cells::{CapShares, CellRec, GrainPoint, IdSpace, LocalCell, LocalStats, PointSet};
 pub use check::VolumeChecks;
 pub use frame::Frame;
 use rustc_hash::FxHashMap;
@@ -75,6 +76,11 @@ pub enum PoreError {
          diameters, the halo less one); raise `pores.halo_diameters`"
     )]
     UnitBeyondMargin { unit: u64, margin_diameters: f64 },
+    #[error(
+        "the pore unit around cell {cell} reaches beyond the cells its rank keeps (a margin of {margin_diameters} grain \
+         diameters, the halo less one); raise `pores.halo_diameters`"
+    )]
+    MergeBeyondMargin { cell: u64, margin_diameters: f64 },
     #[error("slab of rank {rank} is thinner than the triangulation halo ({halo} m); use fewer ranks or a thinner halo")]
     SlabTooThin { rank: usize, halo: f64 },
     #[error(
@@ -94,8 +100,8 @@ pub struct Assembly {
     pub origin: [f64; 3],
     /// The cross-checks of the last assembly ([`check`], docs/method.md §6.9).
     pub checks: VolumeChecks,
-    /// The merged network of all cells (rank 0 only).
-    pub network: Option<Network>,
+    /// The network's figures over all ranks (the same on every rank).
+    pub stats: AssemblyStats,
     /// Units this rank owns (contiguous global ids) followed by its halo units, ascending.
     pub units: Vec<PoreUnit>,
     /// Number of owned units at the front of `units`.
@@ -334,71 +340,57 @@ impl PoreState {
         let mut checks = check::gather_cells(walls, &recs[owned_cells.clone()], owned.len(), &all, hidden, comm);
         checks.verify_cells(check::TOLERANCE)?;
 
-        // The merge, on rank 0, over every rank's owned cells; each rank gets back the units of its
-        // cells, the range of units it owns and their cell counts.
-        let mut buf = Vec::with_capacity(owned_cells.len() * REC_LEN);
-        for r in &recs[owned_cells.clone()] {
-            r.pack(&mut buf);
+        // Global cell ids: the own cells are contiguous in global cell order; the halo cells' ids
+        // come from their owners (a kept cell nobody tells about is left out, its facets missing).
+        let mut partner = kept_adjacency(&tri, &ps, ids, &kept);
+        let first_cell = comm.exclusive_offset(owned_cells.len() as u64);
+        let mut gid = vec![u64::MAX; kept.len()];
+        for (k, g) in gid[owned_cells.clone()].iter_mut().enumerate() {
+            *g = first_cell + k as u64;
         }
-        let gathered = comm.gather_to_root(&buf);
-        let mut network = None;
-        let mut parts = Vec::new();
-        if comm.is_root() {
-            let counts: Vec<usize> = gathered.iter().map(|b| b.len() / REC_LEN).collect();
-            let all_recs: Vec<CellRec> = gathered.iter().flat_map(|b| b.chunks_exact(REC_LEN).map(CellRec::unpack)).collect();
-            let net = Network::build(all_recs, walls, ids, s);
-            let mut c0 = 0;
-            let mut next_unit = 0u64;
-            for &n in &counts {
-                let block = &net.unit_of[c0..c0 + n];
-                // Units whose representative cell is in this block: new ids first met here.
-                let u_lo = next_unit;
-                for &u in block {
-                    if u != NO_UNIT && u >= next_unit {
-                        next_unit = u + 1;
-                    }
-                }
-                let mut part = vec![u_lo as f64, next_unit as f64];
-                part.extend(block.iter().map(|&u| if u == NO_UNIT { -1.0 } else { u as f64 }));
-                part.extend(net.unit_cells[u_lo as usize..next_unit as usize].iter().map(|&c| c as f64));
-                parts.push(part);
-                c0 += n;
+        let near: Vec<(bool, bool)> = owned_cells.clone().map(|k| slabs.near_faces(me, kept[k].refc, margin)).collect();
+        let keyed = |value: &dyn Fn(usize) -> f64| {
+            let (mut down, mut up) = (Vec::new(), Vec::new());
+            for (j, k) in owned_cells.clone().enumerate() {
+                let rec: Vec<f64> = recs[k].key.iter().map(|&g| g as f64).chain([value(k)]).collect();
+                merge::route(near[j], &rec, &mut down, &mut up);
             }
-            network = Some(net);
-        }
-        let part = comm.scatter_from_root(parts);
-        let owned_units = part[0] as u64..part[1] as u64;
-        let n_owned_cells = owned_cells.len();
-        let to_unit = |x: f64| if x < 0.0 { NO_UNIT } else { x as u64 };
-        let mut unit_of = vec![u64::MAX - 1; kept.len()];
-        for (k, &x) in part[2..2 + n_owned_cells].iter().enumerate() {
-            unit_of[owned_cells.start + k] = to_unit(x);
-        }
-        let unit_cells: Vec<u32> = part[2 + n_owned_cells..].iter().map(|&c| c as u32).collect();
-
-        // Units of the kept cells the neighbours own: each rank sends (key, unit) of its owned cells
-        // within the margin of its faces.
-        let (mut down, mut up) = (Vec::new(), Vec::new());
-        for k in owned_cells.clone() {
-            let (to_down, to_up) = slabs.near_faces(me, kept[k].refc, margin);
-            let rec: Vec<f64> = recs[k].key.iter().map(|&g| g as f64).chain([unit_of[k] as f64]).collect();
-            if to_down {
-                down.extend(&rec);
-            }
-            if to_up {
-                up.extend(&rec);
-            }
-        }
-        let (below, above) = comm.exchange_chain(&down, &up);
+            let (below, above) = comm.exchange_chain(&down, &up);
+            below.chunks_exact(5).chain(above.chunks_exact(5)).map(|r| ([r[0] as u64, r[1] as u64, r[2] as u64, r[3] as u64], r[4])).collect::<Vec<_>>()
+        };
         let by_key: FxHashMap<[u64; 4], usize> = recs.iter().enumerate().map(|(k, r)| (r.key, k)).collect();
-        for r in below.chunks_exact(5).chain(above.chunks_exact(5)) {
-            let key = [r[0] as u64, r[1] as u64, r[2] as u64, r[3] as u64];
+        for (key, g) in keyed(&|k| gid[k] as f64) {
             if let Some(&k) = by_key.get(&key) {
-                unit_of[k] = r[4] as u64;
+                gid[k] = g as u64;
             }
         }
-        // A kept cell nobody told about lies beyond the neighbours' margins: treat it as absent.
-        let partner = kept_adjacency(&tri, &ps, ids, &kept);
+        for p in partner.iter_mut().flatten() {
+            if *p != BOUNDARY && *p != MISSING && gid[*p as usize] == u64::MAX {
+                *p = MISSING;
+            }
+        }
+        let in_net: Vec<bool> = kept
+            .iter()
+            .zip(&recs)
+            .zip(&gid)
+            .map(|((_, r), &g)| g != u64::MAX && (s.walls == WallCells::InNetwork || ids.cell_walls(&r.key).is_empty()))
+            .collect();
+        let t_merge = std::time::Instant::now();
+        let set = merge::MergeSet { cells: &recs, partner: &partner, in_net: &in_net, gid: &gid, owned: owned_cells.clone(), near: &near };
+        let out = merge::merge(set, s, comm).map_err(|e| PoreError::MergeBeyondMargin { cell: e.cell, margin_diameters: s.halo_diameters - 1.0 })?;
+        let merge_s = t_merge.elapsed().as_secs_f64();
+        let stats = cell_stats(&recs[owned_cells.clone()], &in_net[owned_cells.clone()], walls, out.rounds, merge_s, comm);
+        let owned_units = out.owned_units.clone();
+        let mut unit_of = vec![u64::MAX - 1; kept.len()];
+        unit_of[owned_cells.clone()].copy_from_slice(&out.unit_of_owned);
+        let unit_cells = out.unit_cells;
+
+        // Units of the kept cells the neighbours own.
+        for (key, u) in keyed(&|k| unit_of[k] as f64) {
+            if let Some(&k) = by_key.get(&key) {
+                unit_of[k] = u as u64;
+            }
+        }
         let mut st = PoreState {
             settings: s.clone(),
             frame,
@@ -420,7 +412,7 @@ impl PoreState {
             kept_ties: 0,
             last_staleness: Default::default(),
             max_diameter: d_max,
-            assembly: Assembly { origin: frame.origin, ids, network, ..Default::default() },
+            assembly: Assembly { origin: frame.origin, ids, stats, ..Default::default() },
         };
         st.mark_unknown_cells();
         st.halo_ids = st.neighbour_units();
@@ -558,7 +550,7 @@ impl PoreState {
         }
     }
 
-    /// The unit and throat figures of the network, reduced over ranks onto rank 0's network.
+    /// The unit and throat figures of the network, reduced over ranks.
     fn network_stats(&mut self, comm: &Comm) {
         let a = &self.assembly;
         let own = &a.units[..a.owned_units];
@@ -570,13 +562,12 @@ impl PoreState {
         }
         comm.sum_exact(&mut vol);
         let (units, throats) = (a.total_units as usize, a.total_throats as usize);
-        if let Some(net) = self.assembly.network.as_mut() {
-            net.stats.units = units;
-            net.stats.throats = throats;
-            net.stats.merged_units = counts[0] as usize;
-            net.stats.capped_throats = counts[1] as usize;
-            net.stats.network_void_volume = vol[0].value();
-        }
+        let st = &mut self.assembly.stats;
+        st.units = units;
+        st.throats = throats;
+        st.merged_units = counts[0] as usize;
+        st.capped_throats = counts[1] as usize;
+        st.network_void_volume = vol[0].value();
     }
 
     /// Moves the points to the grains' current positions and radii (`owned`, this rank's grains,
@@ -677,6 +668,32 @@ impl PoreState {
     /// order (the cells of a unit may lie in a neighbour's slab; the rank keeps them all).
     pub fn cells_of_owned_units(&self) -> impl Iterator<Item = (&CellRec, u64)> + '_ {
         self.recs.iter().zip(&self.unit_of).filter(|(_, u)| self.owned_units.contains(u)).map(|(c, &u)| (c, u))
+    }
+}
+
+/// The cell-level figures of the network from each rank's own cells and whether each is in the
+/// network (collective; volumes summed exactly, so independent of the rank count).
+fn cell_stats(own: &[CellRec], in_net: &[bool], walls: &WallPlanes, rounds: usize, merge_s: f64, comm: &Comm) -> AssemblyStats {
+    let mut counts = [own.len() as u64, in_net.iter().filter(|&&b| b).count() as u64, own.iter().filter(|r| r.void_volume <= 0.0).count() as u64];
+    comm.sum_u64_in_place(&mut counts);
+    let mut vol = [ExactSum::new(), ExactSum::new()];
+    for r in own {
+        vol[0].add(r.tet_volume);
+        vol[1].add(r.void_volume);
+    }
+    comm.sum_exact(&mut vol);
+    let mut t = [merge_s];
+    comm.max_in_place(&mut t);
+    AssemblyStats {
+        cells: counts[0] as usize,
+        network_cells: counts[1] as usize,
+        non_positive_cells: counts[2] as usize,
+        box_volume: walls.volume(),
+        tet_volume: vol[0].value(),
+        void_volume: vol[1].value(),
+        merge_rounds: rounds,
+        merge_s: t[0],
+        ..Default::default()
     }
 }
 

@@ -35,15 +35,16 @@
 
 use super::cells::{CellRec, IdSpace};
 use super::geom;
-use super::shape::{laplace_pressure, shape, PcS};
+use super::merge::{merge, MergeSet};
+use super::shape::{laplace_pressure, PcS};
 use crate::case::{MultiFacet, PoresSection, WallCells};
 use crate::dem::{WallMask, WallPlanes};
-use crate::par::ExactSum;
+use crate::par::{Comm, ExactSum};
 use rustc_hash::FxHashMap;
 use std::ops::Range;
 
 const NONE: u32 = u32::MAX;
-const MAX_ROUNDS: usize = 12;
+
 
 /// Partner of a facet on the hull of the box (no cell behind it).
 pub const BOUNDARY: u32 = u32::MAX;
@@ -189,28 +190,12 @@ impl Network {
             WallCells::Excluded => cells.iter().map(|r| ids.cell_walls(&r.key).is_empty()).collect(),
         };
         let t0 = std::time::Instant::now();
-        let (merged, rounds) = merge(&cells, &partner, &in_net, s);
+        let gid: Vec<u64> = (0..nc as u64).collect();
+        let near = vec![(false, false); nc];
+        let set = MergeSet { cells: &cells, partner: &partner, in_net: &in_net, gid: &gid, owned: 0..nc, near: &near };
+        let out = merge(set, s, &Comm::local()).expect("one rank holds every cell");
         let merge_s = t0.elapsed().as_secs_f64();
-        // Units in the order of their representative (lowest) cell id.
-        let mut new_id = vec![NO_UNIT; nc];
-        let mut next = 0u64;
-        let mut unit_cells = Vec::new();
-        let unit_of: Vec<u64> = merged
-            .iter()
-            .map(|&u| {
-                if u == NONE {
-                    return NO_UNIT;
-                }
-                if new_id[u as usize] == NO_UNIT {
-                    new_id[u as usize] = next;
-                    next += 1;
-                    unit_cells.push(0);
-                }
-                let g = new_id[u as usize];
-                unit_cells[g as usize] += 1;
-                g
-            })
-            .collect();
+        let (unit_of, unit_cells, rounds, next) = (out.unit_of_owned, out.unit_cells, out.rounds, out.owned_units.end);
         let stats = AssemblyStats {
             cells: nc,
             network_cells: in_net.iter().filter(|&&b| b).count(),
@@ -400,135 +385,4 @@ pub fn build_throats(
         t.entry_pressure = laplace_pressure(s.entry_factor, s.surface_tension, t.radius);
     }
     Ok((throats, capped))
-}
-
-/// The order-independent merge (module doc). Returns the unit of each cell (its lowest member's
-/// index before renumbering; NONE outside the network) and the number of rounds run.
-///
-/// Each unmerged cell keeps its best candidate (ratio, neighbour cell, neighbour's unit) over all
-/// its facets; it is recomputed only when the cell's neighbourhood changed (a neighbour joined or
-/// left a unit, or a neighbouring unit's V, n or size changed), so a round costs one pass over the
-/// cells plus work proportional to the merges it made.
-fn merge(cells: &[CellRec], partner: &[[u32; 4]], in_net: &[bool], s: &PoresSection) -> (Vec<u32>, usize) {
-    let nc = cells.len();
-    let mut unit: Vec<u32> = (0..nc as u32).map(|c| if in_net[c as usize] { c } else { NONE }).collect();
-    if !s.merge {
-        return (unit, 0);
-    }
-    let mut members: Vec<Vec<u32>> = (0..nc as u32).map(|c| vec![c]).collect();
-    let scale = |v: f64, n: u32| shape(n).chi * v.max(0.0).cbrt();
-    let mut body: Vec<f64> = (0..nc).map(|c| scale(cells[c].void_volume, 4)).collect();
-    let cap = s.max_cells_per_unit as usize;
-    let single = |unit: &[u32], members: &[Vec<u32>], c: usize| unit[c] == c as u32 && members[c].len() == 1;
-    // Best candidate of singleton c in the current state: (ratio, neighbour cell, its unit).
-    let eval = |unit: &[u32], members: &[Vec<u32>], body: &[f64], c: usize| -> (f64, u32, u32) {
-        let mut best = (0.0, NONE, NONE);
-        if !single(unit, members, c) {
-            return best;
-        }
-        for i in 0..4 {
-            let p = partner[c][i];
-            if p == NONE || unit[p as usize] == NONE || unit[p as usize] == c as u32 {
-                continue;
-            }
-            let t = unit[p as usize] as usize;
-            if members[t].len() >= cap {
-                continue;
-            }
-            let denom = body[c].min(body[t]);
-            if denom <= 0.0 {
-                continue;
-            }
-            let ratio = cells[c].throat_radius[i] / denom;
-            if ratio > best.0 || (ratio == best.0 && p < best.1) {
-                best = (ratio, p, t as u32);
-            }
-        }
-        best
-    };
-    let mut best: Vec<(f64, u32, u32)> = (0..nc).map(|c| eval(&unit, &members, &body, c)).collect();
-    let mut pick: Vec<(f64, u32, u32)> = vec![(0.0, NONE, NONE); nc];
-    let mut rounds = 0;
-    let mut dirty: Vec<u32> = Vec::new();
-    for c_level in criterion_schedule(s.final_ratio) {
-        for _ in 0..MAX_ROUNDS {
-            rounds += 1;
-            let mut any = false;
-            for c in 0..nc {
-                pick[c] = if best[c].1 != NONE && best[c].0 > c_level {
-                    any = true;
-                    best[c]
-                } else {
-                    (0.0, NONE, NONE)
-                };
-            }
-            if !any {
-                break;
-            }
-            // Apply every pick against the state at the start of the round (the target unit was
-            // recorded with the pick, and `members` changes only after this loop).
-            let mut moved: Vec<u32> = Vec::new();
-            for c in 0..nc {
-                let (_, p, t) = pick[c];
-                if p == NONE {
-                    continue;
-                }
-                if members[t as usize].len() > 1 {
-                    unit[c] = t;
-                    moved.push(c as u32);
-                } else if pick[p as usize].1 == c as u32 && (c as u32) < p {
-                    unit[p as usize] = c as u32;
-                    moved.push(p);
-                }
-            }
-            let mut changed: Vec<u32> = Vec::new();
-            for &x in &moved {
-                let u = unit[x as usize];
-                members[u as usize].push(x);
-                members[x as usize].clear();
-                changed.push(u);
-            }
-            // Recompute V and n of the changed units and of their neighbours (whose external facet
-            // counts changed), as the reference does after every merge.
-            let mut touched = changed.clone();
-            for &u in &changed {
-                for &m in &members[u as usize] {
-                    for &p in &partner[m as usize] {
-                        if p != NONE && unit[p as usize] != NONE {
-                            touched.push(unit[p as usize]);
-                        }
-                    }
-                }
-            }
-            touched.sort_unstable();
-            touched.dedup();
-            dirty.clear();
-            for &u in &touched {
-                let u = u as usize;
-                let mut v = 0.0;
-                let mut ext = 0u32;
-                for &m in &members[u] {
-                    v += cells[m as usize].void_volume;
-                    dirty.push(m);
-                    for &p in &partner[m as usize] {
-                        if p != NONE && unit[p as usize] != NONE {
-                            dirty.push(p);
-                            if unit[p as usize] != u as u32 {
-                                ext += 1;
-                            }
-                        }
-                    }
-                }
-                let n = if members[u].len() > 1 { ext.max(4) } else { 4 };
-                body[u] = scale(v, n);
-            }
-            dirty.extend(moved.iter().copied());
-            dirty.sort_unstable();
-            dirty.dedup();
-            for &c in &dirty {
-                best[c as usize] = eval(&unit, &members, &body, c as usize);
-            }
-        }
-    }
-    (unit, rounds)
 }

@@ -813,7 +813,7 @@ impl Simulation {
         self.timers.add(StageId::SaturatedFlow, t.elapsed().as_secs_f64());
         let n = comm.sum(self.grains.owned as f64);
         let d_mean = 2.0 * comm.sum(self.grains.radius[..self.grains.owned].iter().sum()) / n.max(1.0);
-        let phi = a.network.as_ref().map_or(f64::NAN, |net| net.stats.network_void_volume / net.stats.box_volume);
+        let phi = a.stats.network_void_volume / a.stats.box_volume;
         summary::flow_summary(s, &sol, fs.solver.method.name(), d_mean, phi);
         Ok(())
     }

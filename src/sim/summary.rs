@@ -110,8 +110,10 @@ pub(crate) fn pore_summary(s: &mut Summary, a: &Assembly, build_s: f64, comm: &C
     let nc: Vec<f64> = own.iter().flat_map(|u| [u.n as f64, u.cells as f64]).collect();
     let radii = comm.gather_to_root(&radii).concat();
     let nc = comm.gather_to_root(&nc).concat();
-    let Some(net) = &a.network else { return };
-    let st = &net.stats;
+    if !comm.is_root() {
+        return;
+    }
+    let st = &a.stats;
     s.set("network_cells", st.network_cells);
     s.set("merged_units", st.merged_units);
     s.set("capped_throats", st.capped_throats);

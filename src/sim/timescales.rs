@@ -122,7 +122,7 @@ pub fn permeameter(case: &Case, comm: &Comm) -> Result<FlowInputs, SimError> {
     let sol = crate::flow::solve_saturated(&a, &sim.walls.position, surface, &fs, comm)?;
     let n = comm.sum(g.owned as f64);
     let d_mean = 2.0 * comm.sum(g.radius[..g.owned].iter().sum()) / n.max(1.0);
-    let phi = a.network.as_ref().map_or(f64::NAN, |net| net.stats.network_void_volume / net.stats.box_volume);
+    let phi = a.stats.network_void_volume / a.stats.box_volume;
     let mut s = crate::io::summary::Summary::default();
     super::summary::flow_summary(&mut s, &sol, fs.solver.method.name(), d_mean, phi);
     s.set("mean_grain_diameter_m", d_mean);
