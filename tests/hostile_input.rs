@@ -276,11 +276,12 @@ fn a_case_that_does_not_fit_in_memory_is_refused_before_it_starts() {
     // 5 million grains sent to the pore-unit assembly: once 24 GB and a kill without a message.
     let big = "[run]\nname = \"big\"\nmax_steps = 0\nmax_memory_gb = 8.0\n[grains]\ncount = 5000000\n[box]\nsize = [0.1, 0.1, 0.1]\n[pores]\n";
     refused(big, &["memory", "run.max_memory_gb = 8", "GB", "5000000 grains"]);
-    // The estimate is per rank: on 64 ranks rank 0 still gathers the whole network.
+    // The estimate is per rank and no rank gathers the network (the merge is distributed): on 64
+    // ranks the same case fits.
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), "big.toml", big);
-    let (ok, _, err) = run_bin(&["check", p.to_str().unwrap(), "--ranks", "64"]);
-    assert!(!ok && err.contains("rank 0 alone gathers the whole network"), "{err}");
+    let (ok, out, err) = run_bin(&["check", p.to_str().unwrap(), "--ranks", "64"]);
+    assert!(ok, "{out}{err}");
     // Without the key the run (not `check`, which may run elsewhere) compares with the node.
     let p = write(dir.path(), "big2.toml", &big.replace("max_memory_gb = 8.0\n", "").replace("5000000", "50000000").replace("0.1, 0.1, 0.1", "0.3, 0.3, 0.3"));
     let t = std::time::Instant::now();

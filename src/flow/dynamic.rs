@@ -8,7 +8,7 @@
 //! 2. saturated clusters that touch neither a reservoir nor an interface unit (trapped water) are
 //!    held: their water cannot move, and they leave the system instead of making it singular;
 //! 3. the pressure system: Eq. 9 for interface units (capacitance C = ds/dp at s^n), Eq. 3 for
-//!    saturated ones, reservoir units and held clusters at fixed pressure, scaled to a unit diagonal;
+//!    saturated ones, reservoir units and held clusters at fixed pressure, its residual measured in the unit-diagonal scaling;
 //! 4. throat fluxes f = dt k (p_i - p_j): each leaves one unit and enters the other, so the water
 //!    W = s V of every unit is updated in flux form and the total is conserved by construction;
 //! 5. step control (§9.6): a bound crossed (s below the floor, s above 1) by more than a hair, a
@@ -524,11 +524,13 @@ impl DynamicFlow {
                         rhs[i] += -d - a - debt(i) / dt;
                     }
                 }
-                rhs[i] /= sq[i];
             }
+            // The matrix unscaled (its AMG keeps the zero row sums), the residual measured in the
+            // unit-diagonal scaling (PressureSystem::set_row_weights).
+            system.set_row_weights(sq[..n].iter().map(|q| 1.0 / q).collect());
             let off = |e: &[usize; 2], kv: f64, dir: usize| {
                 let (me, other) = if dir == 0 { (e[0], e[1]) } else { (e[1], e[0]) };
-                (me, other, -kv / (sq[me] * sq[other]))
+                (me, other, -kv)
             };
             // The values in place when every rank keeps its pattern; else a new matrix and pattern.
             let same = self.pattern.as_ref().is_some_and(|p| p.active == active) && system.matrix().is_some();
@@ -542,8 +544,8 @@ impl DynamicFlow {
                         }
                     }
                 }
-                for &d in &pat.diag {
-                    vals[d] += 1.0;
+                for (i, &d) in pat.diag.iter().enumerate() {
+                    vals[d] += diag[i];
                 }
                 system.update_values(&vals)?;
             } else {
@@ -558,7 +560,7 @@ impl DynamicFlow {
                 }
                 for i in 0..n {
                     let g = net.gid(i);
-                    m.add(g, g, 1.0)?;
+                    m.add(g, g, diag[i])?;
                 }
                 system.set_matrix(m)?;
                 let mat = system.matrix().expect("just set");
@@ -593,7 +595,7 @@ impl DynamicFlow {
                         if fixed[i] {
                             pfix[i]
                         } else {
-                            p_m[i] + y[i] / sq[i]
+                            p_m[i] + y[i]
                         }
                     } else {
                         0.0

@@ -105,6 +105,7 @@ impl SaturatedSolver {
         };
         let (mat, rhs, scale) = assemble(net, &bc, &k, &is_floating, system, comm)?;
         system.set_matrix(mat)?;
+        system.set_row_weights(scale[..net.n_owned()].iter().map(|d| 1.0 / d.sqrt()).collect());
         let assembly_s = t0.elapsed().as_secs_f64();
         let x0 = match &self.last {
             Some(y) if y.len() == rhs.len() => y.clone(),
@@ -113,7 +114,7 @@ impl SaturatedSolver {
         let (y, report) = system.solve(&rhs, &x0)?;
         let n = net.n_owned();
         let excluded: Vec<bool> = is_floating[..n].to_vec();
-        let mut p: Vec<f64> = (0..net.units.len()).map(|i| if i < n && !excluded[i] { y[i] / scale[i].sqrt() } else { 0.0 }).collect();
+        let mut p: Vec<f64> = (0..net.units.len()).map(|i| if i < n && !excluded[i] { y[i] } else { 0.0 }).collect();
         net.refresh_halo(&mut p, 1, comm);
         self.last = Some(y);
         let wall_flux = wall_fluxes(net, &bc, &k, &p, comm);
@@ -171,10 +172,11 @@ fn conductances(net: &FlowNetwork, f: &FlowSection, solid_surface: f64, comm: &C
     (k, clamped[0])
 }
 
-/// The owned rows of the diagonally scaled system: the matrix, the right-hand side, and the
-/// diagonal D of every local unit (owned and halo) so that p = y / D^(1/2). Scaling to a unit
-/// diagonal makes the solver's relative residual bound the mass imbalance of every unit, whatever
-/// the spread of the conductances.
+/// The owned rows of the system: the matrix, the right-hand side, and the diagonal D of every
+/// local unit (owned and halo). The solve measures its residual in the unit-diagonal scaling
+/// D^(-1/2) (`PressureSystem::set_row_weights`), so that the tolerance bounds the mass imbalance
+/// of every unit whatever the spread of the conductances, while the AMG is built on the unscaled
+/// matrix, whose rows sum to zero (docs/performance.md, "The pressure solve at scale").
 fn assemble(
     net: &FlowNetwork,
     bc: &[WallFlow; 6],
@@ -198,7 +200,6 @@ fn assemble(
         }
     }
     net.refresh_halo(&mut diag, 1, comm);
-    let sq = |i: usize| diag[i].sqrt();
     let walls_of = |i: usize| net.units[i].walls;
     let mut m = system.builder();
     let mut rhs = vec![0.0; n];
@@ -215,19 +216,18 @@ fn assemble(
             }
             match imposed(bc, walls_of(other)) {
                 Some(p) => rhs[me] += kv * p,
-                None => m.add(net.gid(me), net.gid(other), -kv / (sq(me) * sq(other)))?,
+                None => m.add(net.gid(me), net.gid(other), -kv)?,
             }
         }
     }
     for i in 0..n {
         let g = net.gid(i);
-        m.add(g, g, 1.0)?;
+        m.add(g, g, diag[i])?;
         if is_floating[i] {
             rhs[i] = 0.0;
         } else if let Some(p) = imposed(bc, walls_of(i)) {
             rhs[i] = diag[i] * p;
         }
-        rhs[i] /= sq(i);
     }
     Ok((m, rhs, diag))
 }

@@ -38,6 +38,8 @@ pub struct PressureSystem {
     /// pass corrects the rest, and the water stays conserved whatever the pressures.
     pub inexact: f64,
     in_place: bool,
+    /// Weights of the residual norm, this rank's rows ([`Solver::set_residual_weights`]).
+    weights: Option<Vec<f64>>,
 }
 
 impl std::fmt::Debug for PressureSystem {
@@ -55,7 +57,14 @@ impl PressureSystem {
         let solver = Solver::new(&ctx, settings.clone())?;
         let rhs = DistVector::zeros(&part)?;
         let x = DistVector::zeros(&part)?;
-        Ok(Self { ctx, part, matrix: None, rhs, x, solver, fallback: None, inexact: 0.0, in_place: false })
+        Ok(Self { ctx, part, matrix: None, rhs, x, solver, fallback: None, inexact: 0.0, in_place: false, weights: None })
+    }
+
+    /// Measures the residual of the next solves with the weights `w` of this rank's rows: with
+    /// w = D^(-1/2) the tolerance is that of the unit-diagonal system, while the AMG works on the
+    /// unscaled matrix ([`Solver::set_residual_weights`]).
+    pub fn set_row_weights(&mut self, w: Vec<f64>) {
+        self.weights = Some(w);
     }
 
     /// Rows of this rank.
@@ -94,6 +103,7 @@ impl PressureSystem {
         self.rhs.set_local(b)?;
         self.x.set_local(x0)?;
         let (mut fallback, mut inexact) = (false, false);
+        self.solver.set_residual_weights(self.weights.clone());
         let solve = match self.solver.solve(m, &self.rhs, &mut self.x) {
             Ok(s) => s,
             // Conjugate gradients that stop short (no convergence, a non-finite iterate): once
@@ -109,6 +119,7 @@ impl PressureSystem {
                 }
                 self.x.set_local(x0)?;
                 let f = self.fallback.as_mut().expect("built above");
+                f.set_residual_weights(self.weights.clone());
                 let r = f.solve(m, &self.rhs, &mut self.x);
                 // The fallback's setup is of this matrix only.
                 f.reset_setup();

@@ -72,21 +72,33 @@ pub struct Restored {
 
 /// The flow's state in a checkpoint (group `/flow`): per-unit fields in global unit order, scalar
 /// counters, and exact sums as their limbs. Written collectively: each rank its own `rows` of the
-/// fields; the sums must already be reduced over ranks (rank 0 writes them). Read back whole.
+/// fields; the sums must already be reduced over ranks (rank 0 writes them). On reading, the
+/// scalars and sums are read at once and the fields only as each rank asks for its rows
+/// ([`FlowBlock::field_rows`]), so that no rank holds the whole network's state.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FlowBlock {
     /// Units over all ranks.
     pub units: u64,
     /// Rows this rank writes (its owned units); on reading, all rows.
     pub rows: std::ops::Range<usize>,
+    /// The fields this rank writes (empty on reading: see [`FlowBlock::field_rows`]).
     pub fields: Vec<(String, Vec<f64>)>,
+    /// The checkpoint the block was read from.
+    pub source: Option<std::path::PathBuf>,
     pub scalars: Vec<(String, f64)>,
     pub sums: Vec<(String, Vec<i64>)>,
 }
 
 impl FlowBlock {
-    pub fn field(&self, name: &str) -> Option<&[f64]> {
-        self.fields.iter().find(|(n, _)| n == name).map(|(_, v)| &v[..])
+    /// Rows `rows` (global unit ids) of field `name`: from the fields held, or read from the
+    /// checkpoint the block came from. `None` if the block has no such field.
+    pub fn field_rows(&self, name: &str, rows: std::ops::Range<usize>) -> Option<Vec<f64>> {
+        if let Some((_, v)) = self.fields.iter().find(|(n, _)| n == name) {
+            return v.get(rows).map(|x| x.to_vec());
+        }
+        let f = hdf5::File::open(self.source.as_ref()?).ok()?;
+        let ds = f.group("flow").ok()?.dataset(name).ok()?;
+        ds.read_slice_1d::<f64, _>(rows).ok().map(|a| a.to_vec())
     }
 
     pub fn scalar(&self, name: &str) -> Option<f64> {
@@ -253,13 +265,7 @@ fn read_flow(f: &hdf5::File, path: &Path) -> Result<Option<FlowBlock>, IoError> 
     let h = h5err(path);
     let Ok(g) = f.group("flow") else { return Ok(None) };
     let units = g.attr("units").map_err(&h)?.read_scalar::<u64>().map_err(&h)?;
-    let mut b = FlowBlock { units, rows: 0..units as usize, ..Default::default() };
-    for name in g.member_names().map_err(&h)? {
-        if name == "sums" {
-            continue;
-        }
-        b.fields.push((name.clone(), g.dataset(&name).map_err(&h)?.read_raw::<f64>().map_err(&h)?));
-    }
+    let mut b = FlowBlock { units, rows: 0..units as usize, source: Some(path.to_path_buf()), ..Default::default() };
     for name in g.attr_names().map_err(&h)? {
         if name != "units" {
             b.scalars.push((name.clone(), g.attr(&name).map_err(&h)?.read_scalar::<f64>().map_err(&h)?));
@@ -272,8 +278,12 @@ fn read_flow(f: &hdf5::File, path: &Path) -> Result<Option<FlowBlock>, IoError> 
     Ok(Some(b))
 }
 
-/// Reads a checkpoint; every rank reads it whole and keeps a contiguous block of grains (the first
-/// rebuild then sends each grain to its slab's rank) and the histories involving them.
+/// Rows of a contact-history table read at a time \[rows\] (5 f64 each: 40 MB).
+const HISTORY_BLOCK_ROWS: usize = 1 << 20;
+
+/// Reads a checkpoint; every rank reads a contiguous block of the grains (the first rebuild then
+/// sends each grain to its slab's rank), the contact histories involving them (scanning the tables
+/// in blocks) and the flow block's scalars; the flow fields are read later, each rank its rows.
 pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
     let h = h5err(path);
     let f = hdf5::File::open(path).map_err(&h)?;
@@ -314,10 +324,11 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
         },
     };
     let gr = f.group("grains").map_err(&h)?;
-    let ids: Vec<u64> = gr.dataset("id").map_err(&h)?.read_raw().map_err(&h)?;
-    let total = ids.len();
+    let id_ds = gr.dataset("id").map_err(&h)?;
+    let total = id_ds.shape().first().copied().unwrap_or(0);
     let (r, n) = (comm.rank(), comm.size());
     let (a, b) = (r * total / n, (r + 1) * total / n);
+    let ids: Vec<u64> = id_ds.read_slice_1d::<u64, _>(a..b).map_err(&h)?.to_vec();
     let read_vec = |name: &str| -> Result<Vec<Vector3<f64>>, IoError> {
         let ds = gr.dataset(name).map_err(&h)?;
         let v: Array2<f64> = ds.read_slice(s![a..b, ..]).map_err(&h)?;
@@ -329,7 +340,7 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
     };
     let material: Vec<u16> = gr.dataset("material").map_err(&h)?.read_slice_1d::<u16, _>(a..b).map_err(&h)?.to_vec();
     let g = Grains {
-        id: ids[a..b].to_vec(),
+        id: ids,
         pos: read_vec("position")?,
         vel: read_vec("velocity")?,
         angvel: read_vec("angular_velocity")?,
@@ -345,21 +356,31 @@ pub fn read(path: &Path, comm: &Comm) -> Result<Restored, IoError> {
         owned: b - a,
     };
     let mine = |id: u64| (a as u64..b as u64).contains(&id);
-    // Rows of (id, id-or-wall, sx, sy, sz), kept when their first id (or either, for pairs) is ours.
-    let rows = |name: &str| -> Result<Array2<f64>, IoError> { f.dataset(name).map_err(&h)?.read_2d().map_err(&h) };
+    // Rows of (id, id-or-wall, sx, sy, sz), kept when their first id (or either, for pairs) is
+    // ours; read in blocks, so that a rank holds its own rows and one block, never the whole table.
+    let blocks = |name: &str, keep: &mut dyn FnMut(ndarray::ArrayView1<f64>)| -> Result<(), IoError> {
+        let ds = f.dataset(name).map_err(&h)?;
+        let rows = ds.shape().first().copied().unwrap_or(0);
+        for lo in (0..rows).step_by(HISTORY_BLOCK_ROWS) {
+            let hi = (lo + HISTORY_BLOCK_ROWS).min(rows);
+            let v: Array2<f64> = ds.read_slice(s![lo..hi, ..]).map_err(&h)?;
+            v.rows().into_iter().for_each(&mut *keep);
+        }
+        Ok(())
+    };
     let shear = |r: &ndarray::ArrayView1<f64>| Vector3::new(r[2], r[3], r[4]);
     let mut history = History::default();
-    for r in rows("pair_history")?.rows() {
+    blocks("pair_history", &mut |r| {
         let (i, j) = (r[0].to_bits(), r[1].to_bits());
         if mine(i) || mine(j) {
             history.pairs.push(((i, j), shear(&r)));
         }
-    }
-    for r in rows("wall_history")?.rows() {
+    })?;
+    blocks("wall_history", &mut |r| {
         if mine(r[0].to_bits()) {
             history.walls.push(((r[0].to_bits(), r[1] as u8), shear(&r)));
         }
-    }
+    })?;
     history.normalize();
     let flow = read_flow(&f, path)?;
     Ok(Restored { meta, grains: g, history, flow })

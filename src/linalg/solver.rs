@@ -17,6 +17,9 @@ const MIN_BASELINE: u32 = 5;
 /// Restarts of the Krylov method from its last iterate when hypre reports convergence but the true
 /// residual misses the tolerance (the recursively updated residual drifts from `b - A x`).
 const MAX_RESTARTS: u32 = 2;
+/// Passes with a tighter hypre tolerance when hypre's own stopping test (unweighted) is met but the
+/// weighted residual is not ([`Solver::set_residual_weights`]).
+const MAX_TIGHTENINGS: u32 = 8;
 
 /// What one solve did. Every solve that returns `Ok` has met the tolerance on the true residual.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -162,6 +165,19 @@ impl Krylov {
         }
     }
 
+    /// hypre's stopping tolerance ||r||_2 / ||b||_2.
+    fn set_tol(&self, tol: f64) -> Result<(), LinalgError> {
+        // SAFETY: live solver; sets one double.
+        let (name, code) = unsafe {
+            match self.kind {
+                Kind::Pcg => ("HYPRE_ParCSRPCGSetTol", h::HYPRE_ParCSRPCGSetTol(self.h, tol)),
+                Kind::Gmres => ("HYPRE_ParCSRGMRESSetTol", h::HYPRE_ParCSRGMRESSetTol(self.h, tol)),
+                Kind::FlexGmres => ("HYPRE_ParCSRFlexGMRESSetTol", h::HYPRE_ParCSRFlexGMRESSetTol(self.h, tol)),
+            }
+        };
+        check(name, code)
+    }
+
     /// Collective: the Krylov work vectors and the AMG hierarchy for `a`.
     fn setup(&self, a: &DistMatrix, b: &DistVector, x: &DistVector) -> Result<(), LinalgError> {
         let (name, f) = self.kind.setup_fn();
@@ -245,6 +261,12 @@ pub struct Solver {
     /// Scratch for the true residual, on the partition of the last solve.
     residual: Option<DistVector>,
     direct: DirectSolver,
+    /// Weights w of the residual norm ||w . r||_2 (this rank's rows), if set.
+    weights: Option<Vec<f64>>,
+    /// Scratch for the weighted vectors.
+    weighted: Option<DistVector>,
+    /// hypre's own tolerance, learned so that its unweighted test meets the weighted one.
+    hypre_tol: f64,
 }
 
 impl std::fmt::Debug for Solver {
@@ -265,7 +287,52 @@ impl Solver {
             });
         }
         let direct = DirectSolver::new(settings.tolerance);
-        Ok(Self { ctx: ctx.clone(), settings, setup: None, residual: None, direct })
+        let hypre_tol = settings.tolerance;
+        Ok(Self { ctx: ctx.clone(), settings, setup: None, residual: None, direct, weights: None, weighted: None, hypre_tol })
+    }
+
+    /// Measures the residual as ||w . (b - A x)||_2 / ||w . b||_2 with the weights `w` of this
+    /// rank's rows (`None`: unweighted). With w = D^(-1/2), D the diagonal, this is the relative
+    /// residual of the unit-diagonal system D^(-1/2) A D^(-1/2) y = D^(-1/2) b, while the AMG
+    /// hierarchy is built on A itself, whose rows of a conductance Laplacian sum to zero (the
+    /// constant vector its interpolation is made to keep); built on the scaled matrix, the
+    /// hierarchy loses that and the iterations grow with the bed's length (docs/performance.md,
+    /// "The pressure solve at scale"). hypre stops on its unweighted ||r||_2 / ||b||_2, whose
+    /// tolerance is tightened until the weighted test is met, and the tightening is kept for the
+    /// next solves on the same AMG hierarchy.
+    pub fn set_residual_weights(&mut self, w: Option<Vec<f64>>) {
+        self.weights = w;
+    }
+
+    /// ||w . v||_2 (collective).
+    fn norm(&mut self, v: &DistVector) -> Result<f64, LinalgError> {
+        let Some(w) = &self.weights else { return Ok(v.dot(v)?.sqrt()) };
+        let mut loc = v.to_local()?;
+        if loc.len() != w.len() {
+            return Err(LinalgError::Mismatch { what: format!("{} residual weights for {} rows", w.len(), loc.len()) });
+        }
+        for (x, wi) in loc.iter_mut().zip(w) {
+            *x *= wi;
+        }
+        if self.weighted.as_ref().map(|s| s.partition() != v.partition()).unwrap_or(true) {
+            self.weighted = Some(DistVector::zeros(v.partition())?);
+        }
+        let s = self.weighted.as_mut().expect("made above");
+        s.set_local(&loc)?;
+        Ok(s.dot(s)?.sqrt())
+    }
+
+    /// The relative residual of `x` (collective).
+    fn relative_residual(&mut self, a: &DistMatrix, b: &DistVector, x: &DistVector, bnorm: f64) -> Result<f64, LinalgError> {
+        let mut r = self.residual.take().expect("residual scratch exists");
+        let plain = residual_norm(a, b, x, &mut r);
+        let out = match plain {
+            Ok(n) if self.weights.is_none() => Ok(n / bnorm),
+            Ok(_) => self.norm(&r).map(|n| n / bnorm),
+            Err(e) => Err(e),
+        };
+        self.residual = Some(r);
+        out
     }
 
     pub fn settings(&self) -> &SolverSettings {
@@ -281,8 +348,8 @@ impl Solver {
     /// Collective: solves `a x = b` from the initial guess in `x` (the previous time step's
     /// solution is a good one).
     ///
-    /// Returns `Ok` only when the true relative residual `||b - A x||_2 / ||b||_2` is at most the
-    /// tolerance; a zero `b` gives `x = 0` exactly, without a solve. Otherwise:
+    /// Returns `Ok` only when the true relative residual `||b - A x||_2 / ||b||_2` (weighted, with
+    /// [`Solver::set_residual_weights`]) is at most the tolerance; a zero `b` gives `x = 0` exactly, without a solve. Otherwise:
     /// [`LinalgError::NoConvergence`] with the residual reached (also for a singular system whose
     /// right-hand side is outside the range of `A`), [`LinalgError::NonFinite`] when the iterate
     /// became NaN or infinite (for example a singular coarse-grid solve), or
@@ -296,7 +363,7 @@ impl Solver {
         if self.residual.as_ref().map(|r| r.partition() != &part).unwrap_or(true) {
             self.residual = Some(DistVector::zeros(&part)?);
         }
-        let bnorm = b.dot(b)?.sqrt();
+        let bnorm = self.norm(b)?;
         if !bnorm.is_finite() {
             return Err(LinalgError::NonFinite { what: "right-hand side norm".into() });
         }
@@ -345,9 +412,13 @@ impl Solver {
         let mut setup_time_s = 0.0;
         let mut reused = !self.needs_setup(a.partition());
         if !reused {
+            // hypre's tolerance is learned anew on every hierarchy, so that a run restarted from
+            // a checkpoint (which starts a new one) repeats the straight run's solves exactly.
+            self.hypre_tol = tol;
             setup_time_s += self.new_setup(a, b, x)?;
         }
-        let (mut total, mut on_this_setup, mut restarts) = (0u32, 0u32, 0u32);
+        let (mut total, mut on_this_setup, mut restarts, mut tightenings) = (0u32, 0u32, 0u32, 0u32);
+        self.setup.as_ref().expect("a setup exists").krylov.set_tol(self.hypre_tol)?;
         // Setups redone inside the loop are timed as setup, not as solve.
         let mut setup_in_loop = 0.0;
         let t = Instant::now();
@@ -367,8 +438,7 @@ impl Solver {
             let hypre_res = s.krylov.hypre_residual();
             total += iterations;
             on_this_setup += iterations;
-            let r = self.residual.as_mut().expect("residual scratch exists");
-            let rel = residual_norm(a, b, x, r)? / bnorm;
+            let rel = self.relative_residual(a, b, x, bnorm)?;
             tracing::trace!(iterations, hypre_residual = hypre_res, true_residual = rel, reused, "krylov pass");
             if !rel.is_finite() {
                 return Err(LinalgError::NonFinite { what: format!("solution after {total} iterations ({})", self.settings.method.name()) });
@@ -378,6 +448,11 @@ impl Solver {
                 return Err(LinalgError::Hypre { call: "Krylov solve", code: code_all as i64, description });
             }
             if rel <= tol {
+                // Far below the tolerance: loosen hypre's own for the next solves (never beyond
+                // the tolerance itself).
+                if rel < 0.05 * tol && self.hypre_tol < tol {
+                    self.hypre_tol = (2.0 * self.hypre_tol).min(tol);
+                }
                 let s = self.setup.as_mut().expect("a setup exists");
                 if s.solves == 0 {
                     s.baseline = on_this_setup;
@@ -392,11 +467,20 @@ impl Solver {
                     setup_reused: reused,
                 });
             }
+            if self.weights.is_some() && code_all & h::HYPRE_ERROR_CONV == 0 && tightenings < MAX_TIGHTENINGS {
+                // hypre's unweighted test was met, the weighted one not: tighten hypre's by the
+                // shortfall and go on from the present iterate.
+                tightenings += 1;
+                self.hypre_tol = (self.hypre_tol * (0.5 * tol / rel).max(1e-4)).max(1e-300);
+                self.setup.as_ref().expect("a setup exists").krylov.set_tol(self.hypre_tol)?;
+                continue;
+            }
             if reused {
                 // A stale hierarchy: build a new one and continue from the present iterate.
                 let st = self.new_setup(a, b, x)?;
                 setup_time_s += st;
                 setup_in_loop += st;
+                self.setup.as_ref().expect("a setup exists").krylov.set_tol(self.hypre_tol)?;
                 reused = false;
                 on_this_setup = 0;
                 continue;
@@ -414,8 +498,7 @@ impl Solver {
         let rhs = b.to_local()?;
         let (sol, rep) = self.direct.solve_csr(a.csr(), &rhs)?;
         x.set_local(&sol)?;
-        let r = self.residual.as_mut().expect("residual scratch exists");
-        let rel = residual_norm(a, b, x, r)? / bnorm;
+        let rel = self.relative_residual(a, b, x, bnorm)?;
         if rel.is_nan() || rel > self.settings.tolerance {
             return Err(LinalgError::NoConvergence { iterations: rep.refinement_steps, residual: rel });
         }

@@ -19,6 +19,14 @@ use mpi::point_to_point::Status;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 
+/// This process's peak resident memory (`VmHWM` of `/proc/self/status`) \[bytes\]; 0 where the
+/// kernel does not report it.
+pub fn peak_rss_bytes() -> u64 {
+    let text = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let kb = text.lines().find_map(|l| l.strip_prefix("VmHWM:")).and_then(|v| v.split_whitespace().next()?.parse::<u64>().ok());
+    kb.unwrap_or(0) * 1024
+}
+
 /// The communicator of one run.
 pub struct Comm {
     world: Option<SimpleCommunicator>,

@@ -14,11 +14,12 @@
 //! halo copies exact: the picks of own cells whose target another rank owns (so that a pair across
 //! a slab face is formed by both sides alike), and the new unit of every own cell that moved and
 //! that a neighbour keeps. Whether any rank still has a pick is reduced over all ranks, so every
-//! rank runs the same rounds as one rank would. Cells only ever join units, so a unit that is
-//! complete on this rank at the end (no member with a facet beyond the kept cells) was complete in
-//! every round; the merge checks that for every unit an own cell or its neighbour belongs to and
-//! otherwise names the cell (the margin is too thin). The outcome is therefore the one-rank
-//! outcome bit for bit: a function of the geometry and the global ids alone.
+//! rank runs the same rounds as one rank would. A unit is *whole* on a rank when none of its
+//! cells faces a cell beyond the kept ones; then its volume, facet count and size are exact there.
+//! Every candidate an own cell computes while it is alone is checked to have read whole units
+//! only, and the units of the own cells must be whole at the end; otherwise the merge names the
+//! cell (the margin is too thin). The outcome is therefore the one-rank outcome bit for bit: a
+//! function of the geometry and the global ids alone.
 //!
 //! **Numbering.** Units are numbered by their representative (lowest) cell in global cell order;
 //! a rank owns the units whose representative it owns, so their ids are contiguous, and the owner
@@ -78,6 +79,8 @@ struct Unit {
     members: Vec<u32>,
     /// chi(n) V^(1/3) \[m\].
     body: f64,
+    /// No member faces a cell beyond the kept ones: V, n and the size are exact.
+    whole: bool,
 }
 
 struct State<'a> {
@@ -113,12 +116,14 @@ impl State<'_> {
         self.label[c] == self.set.gid[c] && !self.units.contains_key(&self.label[c])
     }
 
-    /// Best candidate of own cell `c`: (ratio, neighbour cell, its unit's label).
-    fn eval(&self, c: usize) -> (f64, u32, u64) {
+    /// Best candidate of own cell `c`: (ratio, neighbour cell, its unit's label), and whether it
+    /// read a unit that is not whole here (then it may differ from the one-rank candidate).
+    fn eval(&self, c: usize) -> ((f64, u32, u64), bool) {
         let mut best = (0.0, NONE, OUT);
         if !self.is_single(c) {
-            return best;
+            return (best, false);
         }
+        let mut inexact = false;
         let gid = self.set.gid;
         for i in 0..4 {
             let p = self.set.partner[c][i];
@@ -126,7 +131,11 @@ impl State<'_> {
                 continue;
             }
             let t = self.label[p as usize];
-            if t == OUT || t == self.label[c] || self.size(t) >= self.cap {
+            if t == OUT || t == self.label[c] {
+                continue;
+            }
+            inexact |= self.units.get(&t).is_some_and(|u| !u.whole);
+            if self.size(t) >= self.cap {
                 continue;
             }
             let denom = self.single[c].min(self.body(t, p as usize));
@@ -138,14 +147,15 @@ impl State<'_> {
                 best = (ratio, p, t);
             }
         }
-        best
+        inexact |= self.set.partner[c].contains(&MISSING);
+        (best, inexact)
     }
 
     /// Puts cell `x` into the unit `label` (it was alone).
     fn join(&mut self, x: u32, label: u64) {
         self.label[x as usize] = label;
         let founder = self.local.get(&label).copied().filter(|&f| self.label[f as usize] == label && f != x);
-        let u = self.units.entry(label).or_insert_with(|| Unit { members: founder.into_iter().collect(), body: 0.0 });
+        let u = self.units.entry(label).or_insert_with(|| Unit { members: founder.into_iter().collect(), body: 0.0, whole: false });
         if let Err(i) = u.members.binary_search(&x) {
             u.members.insert(i, x);
         }
@@ -154,25 +164,24 @@ impl State<'_> {
     /// V and n of the unit `label` from its kept members, in global cell order.
     fn refresh(&mut self, label: u64) {
         let Some(u) = self.units.get(&label) else { return };
-        let (mut v, mut ext) = (0.0, 0u32);
+        let (mut v, mut ext, mut whole) = (0.0, 0u32, true);
         for &m in &u.members {
             v += self.set.cells[m as usize].void_volume;
             for &p in &self.set.partner[m as usize] {
+                whole &= p != MISSING;
                 if valid(p) && self.label[p as usize] != OUT && self.label[p as usize] != label {
                     ext += 1;
                 }
             }
         }
-        let body = body_radius(v, ext.max(4));
-        self.units.get_mut(&label).expect("present").body = body;
+        let u = self.units.get_mut(&label).expect("present");
+        u.body = body_radius(v, ext.max(4));
+        u.whole = whole;
     }
 
-    /// Whether the unit of kept cell `c` has all its cells here (no member facing a cell beyond).
+    /// Whether the unit of kept cell `c` is whole here.
     fn complete(&self, c: usize) -> bool {
-        match self.units.get(&self.label[c]) {
-            None => true,
-            Some(u) => u.members.iter().all(|&m| self.set.partner[m as usize].iter().all(|&p| p != MISSING)),
-        }
+        self.units.get(&self.label[c]).is_none_or(|u| u.whole)
     }
 }
 
@@ -197,8 +206,10 @@ pub fn merge(set: MergeSet, s: &PoresSection, comm: &Comm) -> Result<MergeOutcom
     let mut st = State { set, cap: s.max_cells_per_unit as usize, label, units: FxHashMap::default(), single, local };
     let near = |c: usize| near_of[c - owned.start];
     let mut rounds = 0;
+    // The lowest own cell whose candidate, while it was alone, read a unit not whole here.
+    let mut beyond = OUT;
     if s.merge {
-        let mut best: Vec<(f64, u32, u64)> = owned.clone().map(|c| st.eval(c)).collect();
+        let (mut best, mut inexact): (Vec<(f64, u32, u64)>, Vec<bool>) = owned.clone().map(|c| st.eval(c)).unzip();
         let mut pick: Vec<(u32, u64)> = vec![(NONE, OUT); owned.len()];
         for level in criterion_schedule(s.final_ratio) {
             for _ in 0..MAX_ROUNDS {
@@ -206,6 +217,9 @@ pub fn merge(set: MergeSet, s: &PoresSection, comm: &Comm) -> Result<MergeOutcom
                 let mut any = false;
                 let (mut down, mut up) = (Vec::new(), Vec::new());
                 for (k, c) in owned.clone().enumerate() {
+                    if inexact[k] {
+                        beyond = beyond.min(gid[c]);
+                    }
                     pick[k] = if best[k].1 != NONE && best[k].0 > level {
                         any = true;
                         let p = best[k].1 as usize;
@@ -294,23 +308,16 @@ pub fn merge(set: MergeSet, s: &PoresSection, comm: &Comm) -> Result<MergeOutcom
                 dirty.dedup();
                 for &c in &dirty {
                     if let Some(k) = mine(c as usize) {
-                        best[k] = st.eval(c as usize);
+                        (best[k], inexact[k]) = st.eval(c as usize);
                     }
                 }
             }
         }
     }
-    // Every unit an own cell or its neighbour belongs to must be whole here.
-    let mut beyond = OUT;
+    // The units of the own cells must be whole here (their numbering and cell counts).
     for c in owned.clone() {
-        if st.label[c] == OUT {
-            continue;
-        }
-        let around = std::iter::once(c as u32).chain(st.set.partner[c].iter().copied().filter(|&p| valid(p)));
-        for x in around {
-            if st.label[x as usize] != OUT && !st.complete(x as usize) {
-                beyond = beyond.min(gid[x as usize]);
-            }
+        if st.label[c] != OUT && !st.complete(c) {
+            beyond = beyond.min(gid[c]);
         }
     }
     let beyond = comm.min_u64(beyond);

@@ -50,15 +50,18 @@ pub const SERIES: &str = "flow_series";
 /// per-unit state by global id, counters and clock, and the water book (rank 0 takes the sums,
 /// which were reduced when written). Collective.
 fn restore(d: &mut DynamicFlow, b: &crate::io::checkpoint::FlowBlock, comm: &Comm) -> Result<(), String> {
-    let field = |n: &str| b.field(n).ok_or_else(|| format!("checkpoint flow block without `{n}`"));
-    let (p, s, w, ph) = (field("pressure")?, field("saturation")?, field("water")?, field("phase")?);
     let net = &d.tp.net;
-    if b.units as usize != p.len() || net.units.iter().any(|u| u.gid as usize >= p.len()) {
+    if net.units.iter().any(|u| u.gid >= b.units) {
         return Err(format!("checkpoint holds {} pore units; this assembly has others (another packing?)", b.units));
     }
+    // Only the rows of this rank's units and halo (a contiguous range of ids along the slabs).
+    let lo = net.units.iter().map(|u| u.gid as usize).min().unwrap_or(0);
+    let hi = net.units.iter().map(|u| u.gid as usize + 1).max().unwrap_or(0);
+    let field = |n: &str| b.field_rows(n, lo..hi).ok_or_else(|| format!("checkpoint flow block without `{n}` rows {lo}..{hi}"));
+    let (p, s, w, ph) = (field("pressure")?, field("saturation")?, field("water")?, field("phase")?);
     let st = &mut d.tp.state;
     for (i, u) in net.units.iter().enumerate() {
-        let g = u.gid as usize;
+        let g = u.gid as usize - lo;
         st.pressure[i] = p[g];
         st.saturation[i] = s[g];
         st.water[i] = w[g];

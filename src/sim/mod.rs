@@ -262,17 +262,20 @@ impl Simulation {
                     origin = lo;
                     size = std::array::from_fn(|a| hi[a] - lo[a]);
                 }
+                // Only this rank's contiguous block of the file's grains becomes grains here.
                 let mut g = Grains::default();
-                for (k, (x, r)) in p.pos.iter().zip(&p.radius).enumerate() {
-                    g.push(k as u64, *x, *r, gs.density, 0);
+                for k in block(p.pos.len(), comm) {
+                    g.push(k as u64, p.pos[k], p.radius[k], gs.density, 0);
                 }
                 g
             }
         };
-        // Every rank builds the same initial population (seeded or read), then keeps one contiguous
-        // block of it; the first neighbour-list build balances the slabs and migrates every grain to
-        // the rank whose slab holds it.
-        grains = keep_block(grains, comm);
+        // Every rank places the same seeded population, then keeps one contiguous block of it (a
+        // packing file's rank keeps its block as it reads); the first neighbour-list build balances
+        // the slabs and migrates every grain to the rank whose slab holds it.
+        if matches!(case.protocol.initial, InitialSpec::Random) {
+            grains = keep_block(grains, comm);
+        }
         let walls = Walls::new(b.walls.as_array(), origin, size, servo_settings(case));
         let mut sim = Self::assemble(case, grains, walls, comm);
         if let ProtocolSpec::Compaction { compaction_friction_deg: Some(f), .. } = &case.protocol.procedure {
@@ -604,6 +607,7 @@ impl Simulation {
         let mut s = crate::io::summary::Summary::default();
         s.set("case", &self.case.run.name);
         s.set("ranks", comm.size());
+        s.set("peak_rss_bytes_rank0", crate::par::peak_rss_bytes());
         s.set("end", "error");
         s.set("error", e.to_string());
         s.set("steps", self.step);
@@ -932,14 +936,20 @@ fn differences(theirs: &str, ours: &str) -> String {
     }
 }
 
+/// This rank's contiguous block of `len` grains in id order.
+fn block(len: usize, comm: &Comm) -> std::ops::Range<usize> {
+    let (r, n) = (comm.rank(), comm.size());
+    r * len / n..(r + 1) * len / n
+}
+
 /// Keeps this rank's contiguous block of a population that every rank built in full.
 fn keep_block(mut g: Grains, comm: &Comm) -> Grains {
-    let (r, n, len) = (comm.rank(), comm.size(), g.len());
-    if n == 1 {
+    let len = g.len();
+    if comm.size() == 1 {
         return g;
     }
-    let (a, b) = (r * len / n, (r + 1) * len / n);
-    let keep: Vec<bool> = (0..len).map(|k| (a..b).contains(&k)).collect();
+    let ab = block(len, comm);
+    let keep: Vec<bool> = (0..len).map(|k| ab.contains(&k)).collect();
     g.retain_owned(&keep);
     g
 }

@@ -65,9 +65,13 @@ pub const BASE_BYTES: f64 = 40e6;
 pub const DEM_BYTES_PER_GRAIN: f64 = 1.0e3;
 /// Peak bytes per cell a rank holds for the triangulation and cell geometry of its slab and halo.
 pub const LOCAL_BYTES_PER_CELL: f64 = 1.2e3;
-/// Peak bytes per cell of the whole packing that rank 0 holds for the merge into pore units and the
-/// network (every rank's cell records are gathered there).
-pub const ROOT_BYTES_PER_CELL: f64 = 0.8e3;
+/// Peak bytes per grain of the whole population that every rank holds at set-up: the seeded random
+/// placement builds all grains (and its search grid) on every rank before each keeps its block.
+pub const SETUP_BYTES_PER_GRAIN_RANDOM: f64 = 0.3e3;
+/// The same for a packing file, which every rank reads (its text and the x y z r table) and of
+/// which it keeps its block. The pore assembly has no such part: the merge into pore units is
+/// distributed (no rank gathers the cells).
+pub const SETUP_BYTES_PER_GRAIN_FILE: f64 = 0.15e3;
 
 /// What the preflight found.
 #[derive(Debug, Clone)]
@@ -95,7 +99,7 @@ pub struct MemoryEstimate {
     pub cells: f64,
     /// Bytes of rank 0 \[bytes\].
     pub per_rank_bytes: f64,
-    /// The part of it that does not shrink with more ranks (rank 0's whole-network merge) \[bytes\].
+    /// The part of it that does not shrink with more ranks (the set-up's whole population) \[bytes\].
     pub fixed_bytes: f64,
 }
 
@@ -403,13 +407,15 @@ pub fn estimate_memory(case: &Case, grains: usize, lo: [f64; 3], hi: [f64; 3], d
     let share = |h: f64| (1.0 / ranks_f + if ranks > 1 { (2.0 * h / length).min(1.0 - 1.0 / ranks_f) } else { 0.0 }).min(1.0);
     let skin = case.dem.skin_fraction * d_max;
     let mut bytes = BASE_BYTES + DEM_BYTES_PER_GRAIN * n * share(d_max + skin);
-    let mut fixed = 0.0;
+    let fixed = n * match case.protocol.initial {
+        crate::case::InitialSpec::Random => SETUP_BYTES_PER_GRAIN_RANDOM,
+        crate::case::InitialSpec::File { .. } => SETUP_BYTES_PER_GRAIN_FILE,
+    };
+    bytes += fixed;
     let mut cells = 0.0;
     if let Some(p) = &case.pores {
         cells = CELLS_PER_GRAIN * n;
         bytes += LOCAL_BYTES_PER_CELL * cells * share(p.halo_diameters * d_max);
-        fixed = ROOT_BYTES_PER_CELL * cells;
-        bytes += fixed;
     }
     MemoryEstimate { ranks, grains, cells, per_rank_bytes: bytes, fixed_bytes: fixed }
 }
@@ -443,7 +449,7 @@ fn check_memory(case: &Case, m: &MemoryEstimate, ranks_on_node: Option<usize>, w
     let advice = |limit: f64| match ranks_for(limit) {
         Some(r) if r > m.ranks => format!("run on at least {r} ranks (on nodes with that much memory per rank)"),
         _ => format!(
-            "rank 0 alone gathers the whole network, {:.2} GB: the packing is too large for this limit",
+            "every rank holds the whole initial population at set-up, {:.2} GB: the packing is too large for this limit",
             m.fixed_bytes / 1e9
         ),
     };

@@ -27,6 +27,9 @@ impl Simulation {
         let mut s = Summary::default();
         s.set("case", &self.case.run.name);
         s.set("ranks", comm.size());
+        // Each rank's peak resident memory, in rank order [bytes].
+        let rss = comm.gather_to_root(&[crate::par::peak_rss_bytes() as f64]).concat();
+        s.set("peak_rss_bytes", rss.iter().map(|&b| b as u64).collect::<Vec<u64>>());
         s.set("grains", n as u64);
         s.set("steps", self.step);
         s.set("simulated_time_s", self.time);
