@@ -7,8 +7,8 @@
 //! A_f R_h^2 / (2 mu L) (docs/method.md §7.1; [`crate::pore::Throat::conductance_factor`] / mu). Mass balance of
 //! every unit that is not held at a fixed pressure, sum_j k_ij (p_i - p_j) = 0, gives A p = b with A
 //! the weighted graph Laplacian. Units touching a wall with an imposed pressure are Dirichlet units:
-//! their rows are d_i p_i = d_i P_wall with d_i = sum_j k_ij (scaled like the other rows, so that the
-//! relative residual measures the free rows too), and their columns are moved to the right-hand side
+//! their rows are d_i p_i = d_i P_wall with d_i = sum_j k_ij (weighted like the other rows in the
+//! residual norm, so that the relative residual measures the free rows too), and their columns are moved to the right-hand side
 //! of their free neighbours, which keeps A symmetric positive definite. Walls with no condition are
 //! impermeable.
 //!

@@ -47,7 +47,7 @@ fn imposed(bc: &[WallFlow; 6], walls: WallMask) -> Option<f64> {
 pub struct SaturatedSolver {
     net: Option<FlowNetwork>,
     system: Option<PressureSystem>,
-    /// The previous solution in scaled form, the next initial guess.
+    /// The previous solution, the next initial guess.
     last: Option<Vec<f64>>,
 }
 
@@ -66,7 +66,7 @@ impl SaturatedSolver {
 
     /// Solves the saturated system on the assembly `a` in the box `walls` with the grains' total
     /// surface `solid_surface` [m^2] (for clamping). Collective. The stages: conductances, floating
-    /// clusters, assembly of the scaled system, solve, fluxes, permeability.
+    /// clusters, assembly of the system, solve, fluxes, permeability.
     pub fn solve(&mut self, a: &Assembly, walls: &WallPlanes, solid_surface: f64, f: &FlowSection, comm: &Comm) -> Result<SaturatedFlow, FlowError> {
         let t0 = std::time::Instant::now();
         let bc = f.walls.as_array();

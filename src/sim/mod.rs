@@ -97,7 +97,7 @@ pub(crate) fn with_halo_hint<T>(
     build: impl Fn(&crate::case::PoresSection) -> Result<T, crate::pore::PoreError>,
 ) -> Result<T, SimError> {
     use crate::pore::PoreError;
-    let thin = |e: &PoreError| matches!(e, PoreError::HaloTooThin { .. } | PoreError::UnitBeyondMargin { .. });
+    let thin = |e: &PoreError| matches!(e, PoreError::HaloTooThin { .. } | PoreError::UnitBeyondMargin { .. } | PoreError::MergeBeyondMargin { .. });
     match build(ps) {
         Ok(t) => Ok(t),
         Err(e) if thin(&e) => {
