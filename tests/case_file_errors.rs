@@ -50,7 +50,20 @@ fn shipped_cases_pass_check() {
                 .unwrap_or_else(|| panic!("{}: {err}", p.display()));
             assert!(err.contains("protocol.initial.path") && err.contains(&produced[3..]), "{}: {err}", p.display());
             let copy = dir.path().join(p.file_name().unwrap());
-            std::fs::write(&copy, text.replace(produced, pk.to_str().unwrap())).unwrap();
+            // A free plate's load is set for the section of the case's own packing (10 Pa on it);
+            // on the test's smaller packing the same force would press the grains beyond Hertz's
+            // range, so the copy takes a light one.
+            let own = text.replace(produced, pk.to_str().unwrap());
+            let light_plate = |l: &str| match (l.contains("mode = \"free\""), l.find("load = ")) {
+                (true, Some(i)) => {
+                    let rest = &l[i + 7..];
+                    let end = rest.find([' ', ',', '}']).unwrap_or(rest.len());
+                    format!("{}1e-6{}", &l[..i + 7], &rest[end..])
+                }
+                _ => l.to_string(),
+            };
+            let own = own.lines().map(light_plate).collect::<Vec<_>>().join("\n");
+            std::fs::write(&copy, own).unwrap();
             let (ok, _, err) = run_bin(&["check", copy.to_str().unwrap()]);
             assert!(ok, "{} on a packing of its own: {err}", p.display());
         }
