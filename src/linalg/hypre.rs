@@ -585,10 +585,9 @@ impl DistVector {
     }
 }
 
-/// Collective: `r = b - A x`; returns `||r||_2`.
-pub(crate) fn residual_norm(a: &DistMatrix, b: &DistVector, x: &DistVector, r: &mut DistVector) -> Result<f64, LinalgError> {
+/// Collective: `r = b - A x`.
+pub(crate) fn residual(a: &DistMatrix, b: &DistVector, x: &DistVector, r: &mut DistVector) -> Result<(), LinalgError> {
     r.assign(b)?;
     // SAFETY: live objects on one partition (checked by the solver).
-    check("HYPRE_ParCSRMatrixMatvec", unsafe { h::HYPRE_ParCSRMatrixMatvec(-1.0, a.parcsr, x.par, 1.0, r.par) })?;
-    Ok(r.dot(r)?.sqrt())
+    check("HYPRE_ParCSRMatrixMatvec", unsafe { h::HYPRE_ParCSRMatrixMatvec(-1.0, a.parcsr, x.par, 1.0, r.par) })
 }

@@ -2,7 +2,7 @@
 //! AMG setup kept across solves as [`SetupReuse`](super::SetupReuse) says, and every result checked.
 
 use super::direct::DirectSolver;
-use super::hypre::{check, describe, residual_norm, DistMatrix, DistVector, HypreContext, RowPartition};
+use super::hypre::{check, describe, residual, DistMatrix, DistVector, HypreContext, RowPartition};
 use super::settings::{AmgSettings, Method, SolverSettings};
 use super::LinalgError;
 use hypre_sys as h;
@@ -325,12 +325,7 @@ impl Solver {
     /// The relative residual of `x` (collective).
     fn relative_residual(&mut self, a: &DistMatrix, b: &DistVector, x: &DistVector, bnorm: f64) -> Result<f64, LinalgError> {
         let mut r = self.residual.take().expect("residual scratch exists");
-        let plain = residual_norm(a, b, x, &mut r);
-        let out = match plain {
-            Ok(n) if self.weights.is_none() => Ok(n / bnorm),
-            Ok(_) => self.norm(&r).map(|n| n / bnorm),
-            Err(e) => Err(e),
-        };
+        let out = residual(a, b, x, &mut r).and_then(|_| self.norm(&r)).map(|n| n / bnorm);
         self.residual = Some(r);
         out
     }

@@ -369,11 +369,10 @@ impl PoreState {
                 *p = MISSING;
             }
         }
-        let in_net: Vec<bool> = kept
+        let in_net: Vec<bool> = recs
             .iter()
-            .zip(&recs)
             .zip(&gid)
-            .map(|((_, r), &g)| g != u64::MAX && (s.walls == WallCells::InNetwork || ids.cell_walls(&r.key).is_empty()))
+            .map(|(r, &g)| g != u64::MAX && (s.walls == WallCells::InNetwork || ids.cell_walls(&r.key).is_empty()))
             .collect();
         let t_merge = std::time::Instant::now();
         let set = merge::MergeSet { cells: &recs, partner: &partner, in_net: &in_net, gid: &gid, owned: owned_cells.clone(), near: &near };
@@ -673,7 +672,7 @@ impl PoreState {
 
 /// The cell-level figures of the network from each rank's own cells and whether each is in the
 /// network (collective; volumes summed exactly, so independent of the rank count).
-fn cell_stats(own: &[CellRec], in_net: &[bool], walls: &WallPlanes, rounds: usize, merge_s: f64, comm: &Comm) -> AssemblyStats {
+pub(crate) fn cell_stats(own: &[CellRec], in_net: &[bool], walls: &WallPlanes, rounds: usize, merge_s: f64, comm: &Comm) -> AssemblyStats {
     let mut counts = [own.len() as u64, in_net.iter().filter(|&&b| b).count() as u64, own.iter().filter(|r| r.void_volume <= 0.0).count() as u64];
     comm.sum_u64_in_place(&mut counts);
     let mut vol = [ExactSum::new(), ExactSum::new()];

@@ -39,7 +39,7 @@ use super::merge::{merge, MergeSet};
 use super::shape::{laplace_pressure, PcS};
 use crate::case::{MultiFacet, PoresSection, WallCells};
 use crate::dem::{WallMask, WallPlanes};
-use crate::par::{Comm, ExactSum};
+use crate::par::Comm;
 use rustc_hash::FxHashMap;
 use std::ops::Range;
 
@@ -196,18 +196,7 @@ impl Network {
         let out = merge(set, s, &Comm::local()).expect("one rank holds every cell");
         let merge_s = t0.elapsed().as_secs_f64();
         let (unit_of, unit_cells, rounds, next) = (out.unit_of_owned, out.unit_cells, out.rounds, out.owned_units.end);
-        let stats = AssemblyStats {
-            cells: nc,
-            network_cells: in_net.iter().filter(|&&b| b).count(),
-            units: next as usize,
-            non_positive_cells: cells.iter().filter(|r| r.void_volume <= 0.0).count(),
-            box_volume: walls.volume(),
-            tet_volume: ExactSum::sum_of(cells.iter().map(|r| r.tet_volume)),
-            void_volume: ExactSum::sum_of(cells.iter().map(|r| r.void_volume)),
-            merge_rounds: rounds,
-            merge_s,
-            ..Default::default()
-        };
+        let stats = AssemblyStats { units: next as usize, ..super::cell_stats(&cells, &in_net, walls, rounds, merge_s, &Comm::local()) };
         Network { cells, partner, unit_of, unit_cells, stats }
     }
 
