@@ -23,7 +23,9 @@ MACHINE_EXACT = {"grains_per_rank", "stage_times_per_rank_s", "slab_bounds_m", "
                  "rebalances", "migrations_during_run", "solver", "flow_assembly_time_s", "timers_s",
                  # Points of the per-rank triangulations summed over ranks: every rank also holds
                  # its halo, so these grow with the rank count by design.
-                 "triangulation_points", "wall_vertices"}
+                 "triangulation_points", "wall_vertices",
+                 # Resident memory depends on the allocator and the build, not on the results.
+                 "peak_rss_bytes", "peak_rss_bytes_rank0"}
 
 
 def is_machine(key, extra):

@@ -3,7 +3,8 @@
 # the pore-unit assembly and the saturated solve (permeameter, jobs/amg-study.sh default settings)
 # on the 3000-grain packing, the settled 30 000-grain bed and the 0.2 m column on 1 and 2 ranks,
 # with the peak memory of every rank; then the DEM strong scaling 1 -> 2 ranks against LAMMPS
-# (jobs/scaling-local.sh); then the 2-million-grain beaker on 2 ranks (cases/beaker-2M.toml).
+# (jobs/scaling-local.sh); then the 2-million-grain beaker on 2 ranks (cases/beaker-2M.toml, its
+# generated bed made by jobs/beaker_packing.py if it is not there).
 #   bash jobs/scale-sitting.sh [REPEATS]      (default 2; needs the packings of cases/dry-packing.toml,
 #                                              cases/bed-30k.toml and cases/column/packing.toml)
 set -euo pipefail
@@ -23,6 +24,7 @@ PY
   done
 done
 bash jobs/scaling-local.sh "$repeats"
+[[ -r out/beaker-packing/packing.txt ]] || python3 jobs/beaker_packing.py out/beaker-packing/packing.txt
 mpirun --bind-to core -n 2 target/release/swell-hpc cases/beaker-2M.toml > out/beaker-2M.log 2>&1 || { tail -5 out/beaker-2M.log; exit 1; }
 python3 - out/beaker-2M/summary.json <<'PY'
 import json, sys

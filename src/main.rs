@@ -343,7 +343,10 @@ fn print_info(c: &Case, d: &Derived, t: &TimeScales) {
     println!("critical time step      {:.6e} s ({:?})", d.critical_time_step, c.dem.critical_step);
     println!("time step used          {:.6e} s ({:.3} x critical)", d.time_step, d.time_step / d.critical_time_step);
     println!("solid volume            {:.6e} m^3", d.solid_volume);
-    println!("initial solid fraction  {:.4}", d.initial_solid_fraction);
+    match d.initial_solid_fraction {
+        Some(f) => println!("initial solid fraction  {f:.4}"),
+        None => println!("initial solid fraction  (set by the packing file)"),
+    }
     if let (Some(n), Some(l)) = (d.target_porosity, d.expected_box_edge) {
         println!("expected box at n = {n:.3}  {:.4} mm cube", l * 1e3);
     }

@@ -130,8 +130,9 @@ pub struct Derived {
     pub grains: usize,
     /// Total solid volume of the grains [m^3].
     pub solid_volume: f64,
-    /// Solid fraction of the initial box [-].
-    pub initial_solid_fraction: f64,
+    /// Solid fraction of the initial box [-], for random placement (a packing file sets its own
+    /// box and grains, which the case alone does not know).
+    pub initial_solid_fraction: Option<f64>,
     /// Cube edge that holds the grains at the target porosity \[m\], if a target is set.
     pub expected_box_edge: Option<f64>,
     /// Target porosity [-], if set.
@@ -407,7 +408,8 @@ impl Simulation {
             time_step: case.dem.time_step.unwrap_or(case.dem.time_step_safety * critical),
             grains: gs.count,
             solid_volume: solid,
-            initial_solid_fraction: solid / case.box_.size.iter().product::<f64>(),
+            initial_solid_fraction: matches!(case.protocol.initial, InitialSpec::Random)
+                .then(|| solid / case.box_.size.iter().product::<f64>()),
             expected_box_edge: target.map(|n| (solid / (1.0 - n)).cbrt()),
             target_porosity: target,
             overlap_at_target_stress: overlap,

@@ -16,9 +16,10 @@
 //! each round in Morton order), which keeps building close to linear in practice (Amenta, Choi and
 //! Rote 2003). The convex hull is closed by cells that share one *infinite* vertex ([`INF`]).
 //!
-//! **Predicates.** Every decision is taken by Geogram's exact, filtered predicates (Shewchuk
-//! expansions behind a floating-point filter): `orient_3d` for orientation and `orient_3dlifted_SOS`
-//! for the power test. Ties (cospherical or coplanar points, as in lattice packings) are broken by
+//! **Predicates.** Every decision is exact: an inlined floating-point filter with a proven error
+//! bound (`filter`) answers when the sign is certain, and Geogram's exact predicates (Shewchuk
+//! expansions) answer the rest: `orient_3d` for orientation and `orient_3dlifted_SOS` for the power
+//! test. Ties (cospherical or coplanar points, as in lattice packings) are broken by
 //! simulation of simplicity (Edelsbrunner and Muecke 1990) on the order of the points in memory,
 //! so degenerate input triangulates without failure and the result does not depend on the insertion
 //! order. Callers that need the same triangulation on every rank give the points in the same
@@ -33,6 +34,7 @@
 //!
 //! Not for: 2-D input (all points coplanar is an error), or dynamic deletion of points.
 
+mod filter;
 mod regular;
 mod sort;
 

@@ -5,6 +5,7 @@
 //! An infinite cell has [`INF`] at one position and is oriented so that putting a point beyond its
 //! hull facet in that position gives a positive orientation.
 
+use super::filter;
 use geogram_predicates as gp;
 use std::sync::Once;
 use thiserror::Error;
@@ -26,7 +27,7 @@ pub const MAX_WEIGHT: f64 = 1e100;
 
 static INIT: Once = Once::new();
 
-fn init_predicates() {
+pub(super) fn init_predicates() {
     INIT.call_once(gp::initialize);
 }
 
@@ -86,12 +87,11 @@ impl Invariants {
 /// A 3-D regular triangulation of weighted points (topology and the predicates' inputs only).
 #[derive(Debug, Clone)]
 pub struct Triangulation {
-    /// Point coordinates \[m\], in the caller's order (which fixes the symbolic perturbation).
-    pts: Vec<[f64; 3]>,
-    /// Lifted heights |x|^2 - w [m^2].
-    h: Vec<f64>,
-    cells: Vec<[u32; 4]>,
-    nbr: Vec<[u32; 4]>,
+    /// Point coordinates \[m\] and lifted height |x|^2 - w \[m^2\] side by side (one cache line
+    /// per point for the predicates), in the caller's order (which fixes the symbolic perturbation).
+    ph: Vec<[f64; 4]>,
+    /// Cells: vertices and neighbours together (half a cache line per cell for the walks).
+    cl: Vec<Cell>,
     alive: Vec<bool>,
     free: Vec<u32>,
     /// One live cell incident to each vertex, or NONE when the point is hidden.
@@ -105,8 +105,70 @@ pub struct Triangulation {
     stack: Vec<u32>,
     dead: Vec<u32>,
     bnd: Vec<(u32, u32)>,
-    links: Vec<(u64, u32, u32)>,
+    links: EdgeTable,
     made: Vec<u32>,
+    /// New cells of the cavity: vertices, outside neighbour, position of p, mirror index.
+    news: Vec<([u32; 4], u32, u32, usize)>,
+    /// Vertices of the deleted cells.
+    old: Vec<u32>,
+}
+
+/// A cell: vertex i is `v[i]`; neighbour `n[i]` is across the facet opposite it.
+#[derive(Debug, Clone, Copy)]
+struct Cell {
+    v: [u32; 4],
+    n: [u32; 4],
+}
+
+/// A point and its lifted height |x|^2 - w \[m^2\].
+fn lifted(p: &[f64; 3], w: f64) -> [f64; 4] {
+    [p[0], p[1], p[2], p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - w]
+}
+
+/// The new cells' facets around the cavity, matched by their edge on the cavity boundary: an
+/// open-addressing hash table that is emptied in O(1) per insertion by a generation stamp.
+#[derive(Debug, Clone, Default)]
+struct EdgeTable {
+    slots: Vec<(u64, u32, u32, u32)>,
+    gen: u32,
+    unpaired: usize,
+}
+
+impl EdgeTable {
+    /// Empties the table for an insertion that names `entries` edges (each twice).
+    fn start(&mut self, entries: usize) {
+        let want = (2 * entries).next_power_of_two().max(64);
+        if self.slots.len() < want {
+            self.slots = vec![(0, 0, 0, 0); want];
+            self.gen = 0;
+        }
+        self.gen = self.gen.wrapping_add(1);
+        if self.gen == 0 {
+            self.slots.iter_mut().for_each(|s| s.3 = 0);
+            self.gen = 1;
+        }
+        self.unpaired = 0;
+    }
+
+    /// Records that facet `k` of cell `c` is across edge `key`; returns the facet named before
+    /// for the same edge, if any.
+    fn pair(&mut self, key: u64, c: u32, k: u32) -> Option<(u32, u32)> {
+        let mask = self.slots.len() - 1;
+        let mut h = (key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 40) as usize & mask;
+        loop {
+            let s = &mut self.slots[h];
+            if s.3 != self.gen {
+                *s = (key, c, k, self.gen);
+                self.unpaired += 1;
+                return None;
+            }
+            if s.0 == key {
+                self.unpaired -= 1;
+                return Some((s.1, s.2));
+            }
+            h = (h + 1) & mask;
+        }
+    }
 }
 
 #[inline]
@@ -132,13 +194,11 @@ impl Triangulation {
             return Err(TriError::Length { points: n, weights: weights.len() });
         }
         check_points(points, weights)?;
-        let h = points.iter().zip(weights).map(|(p, w)| p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - w).collect();
+        let ph = points.iter().zip(weights).map(|(p, &w)| lifted(p, w)).collect();
         let cap = 7 * n + 16;
         let mut t = Self {
-            pts: points.to_vec(),
-            h,
-            cells: Vec::with_capacity(cap),
-            nbr: Vec::with_capacity(cap),
+            ph,
+            cl: Vec::with_capacity(cap),
             alive: Vec::with_capacity(cap),
             free: Vec::new(),
             vcell: vec![NONE; n],
@@ -150,8 +210,10 @@ impl Triangulation {
             stack: Vec::new(),
             dead: Vec::new(),
             bnd: Vec::new(),
-            links: Vec::new(),
+            links: EdgeTable::default(),
             made: Vec::new(),
+            news: Vec::new(),
+            old: Vec::new(),
         };
         let first = t.initial_simplex(order)?;
         for &p in order {
@@ -164,12 +226,18 @@ impl Triangulation {
 
     /// Number of input points.
     pub fn num_points(&self) -> usize {
-        self.pts.len()
+        self.ph.len()
     }
 
     /// Coordinates of point `i` \[m\].
     pub fn point(&self, i: u32) -> &[f64; 3] {
-        &self.pts[i as usize]
+        self.pt(i)
+    }
+
+    #[inline(always)]
+    fn pt(&self, i: u32) -> &[f64; 3] {
+        let p = &self.ph[i as usize];
+        <&[f64; 3]>::try_from(&p[..3]).unwrap_or(&[f64::NAN; 3])
     }
 
     /// Whether point `i` is a vertex (not hidden by its neighbours' weights, not a duplicate).
@@ -184,7 +252,7 @@ impl Triangulation {
 
     /// Number of cell slots (live or free); cell ids are below this.
     pub fn num_slots(&self) -> usize {
-        self.cells.len()
+        self.cl.len()
     }
 
     pub fn is_alive(&self, c: u32) -> bool {
@@ -193,12 +261,12 @@ impl Triangulation {
 
     /// Vertices of cell `c` (may contain [`INF`]).
     pub fn cell(&self, c: u32) -> [u32; 4] {
-        self.cells[c as usize]
+        self.cl[c as usize].v
     }
 
     /// Vertices of cell `c` in ascending order (a key that does not depend on orientation or storage).
     pub fn sorted_cell(&self, c: u32) -> [u32; 4] {
-        let mut v = self.cells[c as usize];
+        let mut v = self.cl[c as usize].v;
         v.sort_unstable();
         v
     }
@@ -213,21 +281,21 @@ impl Triangulation {
 
     /// Neighbours of cell `c`; neighbour i is across the facet opposite vertex i.
     pub fn neighbours(&self, c: u32) -> [u32; 4] {
-        self.nbr[c as usize]
+        self.cl[c as usize].n
     }
 
     pub fn is_finite(&self, c: u32) -> bool {
-        !self.cells[c as usize].contains(&INF)
+        !self.cl[c as usize].v.contains(&INF)
     }
 
     /// Ids of the live finite cells, ascending.
     pub fn finite_cells(&self) -> impl Iterator<Item = u32> + '_ {
-        (0..self.cells.len() as u32).filter(move |&c| self.alive[c as usize] && self.is_finite(c))
+        (0..self.cl.len() as u32).filter(move |&c| self.alive[c as usize] && self.is_finite(c))
     }
 
     /// Index of `c` in the neighbour list of `n` (n must be a neighbour of c).
     pub fn mirror_index(&self, c: u32, n: u32) -> usize {
-        let k = self.nbr[n as usize].iter().position(|&x| x == c);
+        let k = self.cl[n as usize].n.iter().position(|&x| x == c);
         debug_assert!(k.is_some(), "cells {c} and {n} are not neighbours");
         k.unwrap_or(0)
     }
@@ -242,35 +310,33 @@ impl Triangulation {
 
     fn new_cell(&mut self, v: [u32; 4]) -> u32 {
         if let Some(c) = self.free.pop() {
-            self.cells[c as usize] = v;
-            self.nbr[c as usize] = [NONE; 4];
+            self.cl[c as usize] = Cell { v, n: [NONE; 4] };
             self.alive[c as usize] = true;
             c
         } else {
-            self.cells.push(v);
-            self.nbr.push([NONE; 4]);
+            self.cl.push(Cell { v, n: [NONE; 4] });
             self.alive.push(true);
             self.stamp.push(0);
             self.conflict.push(false);
-            (self.cells.len() - 1) as u32
+            (self.cl.len() - 1) as u32
         }
     }
 
     fn orient(&self, v: &[u32; 4]) -> i16 {
-        let p = |i: usize| &self.pts[v[i] as usize];
-        gp::orient_3d(p(0), p(1), p(2), p(3))
+        let p = |i: usize| self.pt(v[i]);
+        filter::orient_3d(p(0), p(1), p(2), p(3)).unwrap_or_else(|| gp::orient_3d(p(0), p(1), p(2), p(3)))
     }
 
     /// Finds four affinely independent points, in insertion order, and makes the first cells.
     fn initial_simplex(&mut self, order: &[u32]) -> Result<[u32; 4], TriError> {
-        let err = TriError::Degenerate { points: self.pts.len() };
+        let err = TriError::Degenerate { points: self.ph.len() };
         let a = order.first().copied().ok_or(err)?;
-        let pa = self.pts[a as usize];
-        let b = order.iter().copied().find(|&i| self.pts[i as usize] != pa).ok_or(err)?;
+        let pa = *self.pt(a);
+        let b = order.iter().copied().find(|&i| *self.pt(i) != pa).ok_or(err)?;
         let c = order
             .iter()
             .copied()
-            .find(|&i| !gp::points_are_colinear_3d(&pa, &self.pts[b as usize], &self.pts[i as usize]))
+            .find(|&i| !gp::points_are_colinear_3d(&pa, self.pt(b), self.pt(i)))
             .ok_or(err)?;
         let (d, o) = order
             .iter()
@@ -290,8 +356,8 @@ impl Triangulation {
             *slot = self.new_cell(w);
         }
         for (i, &ic) in inf.iter().enumerate() {
-            self.nbr[t as usize][i] = ic;
-            self.nbr[ic as usize][i] = t;
+            self.cl[t as usize].n[i] = ic;
+            self.cl[ic as usize].n[i] = t;
         }
         // Infinite cells are neighbours of each other across their facets that contain INF.
         let all: Vec<u32> = inf.to_vec();
@@ -308,10 +374,10 @@ impl Triangulation {
         let mut keys: Vec<([u32; 3], u32, usize)> = Vec::new();
         for &c in cells {
             for i in 0..4 {
-                if self.nbr[c as usize][i] != NONE {
+                if self.cl[c as usize].n[i] != NONE {
                     continue;
                 }
-                let mut f: Vec<u32> = (0..4).filter(|&k| k != i).map(|k| self.cells[c as usize][k]).collect();
+                let mut f: Vec<u32> = (0..4).filter(|&k| k != i).map(|k| self.cl[c as usize].v[k]).collect();
                 f.sort_unstable();
                 keys.push(([f[0], f[1], f[2]], c, i));
             }
@@ -319,17 +385,17 @@ impl Triangulation {
         keys.sort_unstable();
         for w in keys.chunks_exact(2) {
             debug_assert_eq!(w[0].0, w[1].0);
-            self.nbr[w[0].1 as usize][w[0].2] = w[1].1;
-            self.nbr[w[1].1 as usize][w[1].2] = w[0].1;
+            self.cl[w[0].1 as usize].n[w[0].2] = w[1].1;
+            self.cl[w[1].1 as usize].n[w[1].2] = w[0].1;
         }
     }
 
     /// Whether point `p` conflicts with cell `c` (the new lifted point lies below the cell's
     /// lifted hyperplane; for an infinite cell: beyond its hull facet, or in the plane of the facet
     /// and inside its power circle).
-    fn in_conflict(&self, c: u32, p: u32) -> bool {
-        let v = self.cells[c as usize];
-        let pp = &self.pts[p as usize];
+    fn in_conflict(&self, c: u32, p: u32, oriented: bool) -> bool {
+        let v = self.cl[c as usize].v;
+        let pp = self.pt(p);
         if let Some(k) = v.iter().position(|&x| x == INF) {
             let mut w = v;
             w[k] = p;
@@ -340,12 +406,15 @@ impl Triangulation {
             // In the plane of the hull facet: the power of p restricted to that plane is the same
             // for this cell and for the finite cell under the facet, so ask the finite cell. This
             // keeps ties consistent, since both go through the same symbolically perturbed test.
-            let under = self.nbr[c as usize][k];
-            self.in_conflict(under, p)
+            let under = self.cl[c as usize].n[k];
+            self.in_conflict(under, p, oriented)
         } else {
-            let q = |i: usize| &self.pts[v[i] as usize];
-            let hq = |i: usize| self.h[v[i] as usize];
-            gp::orient_3dlifted_SOS(q(0), q(1), q(2), q(3), pp, hq(0), hq(1), hq(2), hq(3), self.h[p as usize]) > 0
+            let l = |i: u32| &self.ph[i as usize];
+            filter::conflict_lifted([l(v[0]), l(v[1]), l(v[2]), l(v[3]), l(p)], oriented).unwrap_or_else(|| {
+                let q = |i: usize| self.pt(v[i]);
+                let hq = |i: usize| self.ph[v[i] as usize][3];
+                gp::orient_3dlifted_SOS(q(0), q(1), q(2), q(3), pp, hq(0), hq(1), hq(2), hq(3), l(p)[3])
+            }) > 0
         }
     }
 
@@ -353,16 +422,16 @@ impl Triangulation {
     fn locate(&mut self, p: u32) -> u32 {
         let mut c = self.last;
         if !self.alive[c as usize] {
-            c = (0..self.cells.len() as u32).find(|&x| self.alive[x as usize]).unwrap_or(0);
+            c = (0..self.cl.len() as u32).find(|&x| self.alive[x as usize]).unwrap_or(0);
         }
-        if let Some(k) = self.cells[c as usize].iter().position(|&x| x == INF) {
+        if let Some(k) = self.cl[c as usize].v.iter().position(|&x| x == INF) {
             // Start from the finite cell under an infinite one (testing all its facets).
-            c = self.nbr[c as usize][k];
+            c = self.cl[c as usize].n[k];
         }
         let mut prev = NONE;
-        let limit = 4 * self.cells.len() + 64;
+        let limit = 4 * self.cl.len() + 64;
         for _ in 0..limit {
-            let v = self.cells[c as usize];
+            let v = self.cl[c as usize].v;
             if v.contains(&INF) {
                 // Crossed a hull facet: p is beyond it, and this infinite cell conflicts with p.
                 return c;
@@ -371,7 +440,7 @@ impl Triangulation {
             let mut moved = false;
             for j in 0..4 {
                 let i = (r + j) & 3;
-                let n = self.nbr[c as usize][i];
+                let n = self.cl[c as usize].n[i];
                 if n == prev {
                     continue;
                 }
@@ -389,13 +458,13 @@ impl Triangulation {
             }
         }
         // The walk did not end (it cannot cycle with probability one; this is a safety net).
-        (0..self.cells.len() as u32)
+        (0..self.cl.len() as u32)
             .find(|&x| self.alive[x as usize] && self.is_finite(x) && self.contains(x, p))
             .unwrap_or(c)
     }
 
     fn contains(&self, c: u32, p: u32) -> bool {
-        let v = self.cells[c as usize];
+        let v = self.cl[c as usize].v;
         (0..4).all(|i| {
             let mut w = v;
             w[i] = p;
@@ -406,13 +475,13 @@ impl Triangulation {
     /// Inserts point `p`; returns false when it is hidden (or duplicates a vertex).
     fn insert(&mut self, p: u32) -> bool {
         let start = self.locate(p);
-        let v = self.cells[start as usize];
-        let pp = self.pts[p as usize];
-        if v.iter().any(|&x| x != INF && self.pts[x as usize] == pp) {
+        let v = self.cl[start as usize].v;
+        let pp = *self.pt(p);
+        if v.iter().any(|&x| x != INF && *self.pt(x) == pp) {
             // An exact duplicate: the first copy stays (documented behaviour).
             return false;
         }
-        if !self.in_conflict(start, p) {
+        if !self.in_conflict(start, p, true) {
             return false;
         }
         self.gen = self.gen.wrapping_add(1);
@@ -429,7 +498,7 @@ impl Triangulation {
         while let Some(c) = stack.pop() {
             dead.push(c);
             for i in 0..4 {
-                let n = self.nbr[c as usize][i];
+                let n = self.cl[c as usize].n[i];
                 if self.stamp[n as usize] == gen {
                     if !self.conflict[n as usize] {
                         bnd.push((c, i as u32));
@@ -437,7 +506,7 @@ impl Triangulation {
                     continue;
                 }
                 self.stamp[n as usize] = gen;
-                let cf = self.in_conflict(n, p);
+                let cf = self.in_conflict(n, p, true);
                 self.conflict[n as usize] = cf;
                 if cf {
                     stack.push(n);
@@ -448,46 +517,47 @@ impl Triangulation {
         }
         // New cells: each boundary facet joined to p. Read everything before freeing slots.
         let mut links = std::mem::take(&mut self.links);
+        links.start(3 * bnd.len());
         let mut made = std::mem::take(&mut self.made);
-        links.clear();
         made.clear();
-        let news: Vec<([u32; 4], u32, u32, usize)> = bnd
-            .iter()
-            .map(|&(c, i)| {
-                let mut w = self.cells[c as usize];
-                w[i as usize] = p;
-                let out = self.nbr[c as usize][i as usize];
-                let back = self.mirror_index(c, out);
-                (w, out, i, back)
-            })
-            .collect();
-        let mut old: Vec<u32> = Vec::with_capacity(4 * dead.len());
+        let mut news = std::mem::take(&mut self.news);
+        news.clear();
+        news.extend(bnd.iter().map(|&(c, i)| {
+            let mut w = self.cl[c as usize].v;
+            w[i as usize] = p;
+            let out = self.cl[c as usize].n[i as usize];
+            let back = self.mirror_index(c, out);
+            (w, out, i, back)
+        }));
+        let mut old = std::mem::take(&mut self.old);
+        old.clear();
         for &c in &dead {
-            old.extend(self.cells[c as usize].iter().copied().filter(|&x| x != INF));
+            old.extend(self.cl[c as usize].v.iter().copied().filter(|&x| x != INF));
             self.alive[c as usize] = false;
             self.free.push(c);
         }
-        for (w, out, i, back) in news {
+        for &(w, out, i, back) in &news {
+            let i = i as usize;
             let nc = self.new_cell(w);
-            self.nbr[nc as usize][i as usize] = out;
-            self.nbr[out as usize][back] = nc;
-            for k in 0..4 {
-                if k != i as usize {
-                    // The facet opposite w[k] contains p and the boundary-facet edge without w[k].
-                    let e: Vec<u32> = (0..4).filter(|&m| m != k && m != i as usize).map(|m| w[m]).collect();
-                    links.push((edge_key(e[0], e[1]), nc, k as u32));
+            self.cl[nc as usize].n[i] = out;
+            self.cl[out as usize].n[back] = nc;
+            for k in (0..4).filter(|&k| k != i) {
+                // The facet opposite w[k] contains p and the boundary-facet edge without w[k]: the
+                // two positions other than i and k.
+                let mut e = (0..4).filter(|&m| m != k && m != i);
+                let (a, b) = (e.next().unwrap_or(0), e.next().unwrap_or(0));
+                // Each edge of the cavity's boundary is on exactly two boundary facets: the
+                // second new cell to name it is the first one's neighbour.
+                if let Some((mc, mk)) = links.pair(edge_key(w[a], w[b]), nc, k as u32) {
+                    self.cl[nc as usize].n[k] = mc;
+                    self.cl[mc as usize].n[mk as usize] = nc;
                 }
             }
             made.push(nc);
         }
-        links.sort_unstable();
-        for pair in links.chunks_exact(2) {
-            debug_assert_eq!(pair[0].0, pair[1].0, "cavity boundary is not closed");
-            self.nbr[pair[0].1 as usize][pair[0].2 as usize] = pair[1].1;
-            self.nbr[pair[1].1 as usize][pair[1].2 as usize] = pair[0].1;
-        }
+        debug_assert_eq!(links.unpaired, 0, "cavity boundary is not closed");
         for &nc in &made {
-            for &x in &self.cells[nc as usize] {
+            for &x in &self.cl[nc as usize].v {
                 if x != INF {
                     self.vcell[x as usize] = nc;
                 }
@@ -496,7 +566,7 @@ impl Triangulation {
         // Vertices of deleted cells that are on no new cell are now hidden.
         for &x in &old {
             let vc = self.vcell[x as usize];
-            if vc != NONE && !(self.alive[vc as usize] && self.cells[vc as usize].contains(&x)) {
+            if vc != NONE && !(self.alive[vc as usize] && self.cl[vc as usize].v.contains(&x)) {
                 self.vcell[x as usize] = NONE;
             }
         }
@@ -506,20 +576,22 @@ impl Triangulation {
         self.bnd = bnd;
         self.links = links;
         self.made = made;
+        self.news = news;
+        self.old = old;
         true
     }
 
     /// Whether the facet of finite-or-infinite cell `c` opposite local vertex `i` is locally
     /// regular: the vertex of the neighbour opposite that facet is not in conflict with `c`.
     fn facet_regular(&self, c: u32, i: usize) -> bool {
-        let n = self.nbr[c as usize][i];
+        let n = self.cl[c as usize].n[i];
         let k = self.mirror_index(c, n);
-        let q = self.cells[n as usize][k];
+        let q = self.cl[n as usize].v[k];
         if q == INF {
             // The opposite vertex is infinite: an infinite cell c' beyond a hull facet; nothing to test.
             return true;
         }
-        !self.in_conflict(c, q)
+        !self.in_conflict(c, q, false)
     }
 
     /// Checks every invariant: orientation of every finite cell, adjacency symmetry (mirrored links
@@ -528,11 +600,11 @@ impl Triangulation {
     /// links. O(cells) exact predicates.
     pub fn check_invariants(&self) -> Invariants {
         let mut r = Invariants::default();
-        for c in 0..self.cells.len() as u32 {
+        for c in 0..self.cl.len() as u32 {
             if !self.alive[c as usize] {
                 continue;
             }
-            let v = self.cells[c as usize];
+            let v = self.cl[c as usize].v;
             if v.contains(&INF) {
                 r.infinite_cells += 1;
             } else {
@@ -542,17 +614,17 @@ impl Triangulation {
                 }
             }
             for i in 0..4 {
-                let n = self.nbr[c as usize][i];
+                let n = self.cl[c as usize].n[i];
                 if n == NONE || !self.alive[n as usize] {
                     r.bad_adjacency += 1;
                     continue;
                 }
-                let Some(k) = self.nbr[n as usize].iter().position(|&x| x == c) else {
+                let Some(k) = self.cl[n as usize].n.iter().position(|&x| x == c) else {
                     r.bad_adjacency += 1;
                     continue;
                 };
                 let mut fa: Vec<u32> = (0..4).filter(|&m| m != i).map(|m| v[m]).collect();
-                let w = self.cells[n as usize];
+                let w = self.cl[n as usize].v;
                 let mut fb: Vec<u32> = (0..4).filter(|&m| m != k).map(|m| w[m]).collect();
                 fa.sort_unstable();
                 fb.sort_unstable();
@@ -570,7 +642,7 @@ impl Triangulation {
                 r.hidden += 1;
             } else {
                 r.vertices += 1;
-                if !(self.alive[vc as usize] && self.cells[vc as usize].contains(&(x as u32))) {
+                if !(self.alive[vc as usize] && self.cl[vc as usize].v.contains(&(x as u32))) {
                     r.bad_vertex_links += 1;
                 }
             }
@@ -580,13 +652,12 @@ impl Triangulation {
 
     /// Replaces the coordinates and weights (same points, moved or grown) keeping the topology.
     pub fn update_points(&mut self, points: &[[f64; 3]], weights: &[f64]) -> Result<(), TriError> {
-        if points.len() != self.pts.len() || weights.len() != self.pts.len() {
+        if points.len() != self.ph.len() || weights.len() != self.ph.len() {
             return Err(TriError::Length { points: points.len(), weights: weights.len() });
         }
         check_points(points, weights)?;
         for (i, (p, w)) in points.iter().zip(weights).enumerate() {
-            self.pts[i] = *p;
-            self.h[i] = p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - w;
+            self.ph[i] = lifted(p, *w);
         }
         Ok(())
     }
@@ -620,11 +691,11 @@ impl Triangulation {
     /// asks about the cells it owns, so that the decision does not depend on its halo's edge).
     pub fn staleness_where(&self, tolerance: f64, of: impl Fn(u32) -> bool) -> Staleness {
         let mut out = Staleness::default();
-        for c in 0..self.cells.len() as u32 {
+        for c in 0..self.cl.len() as u32 {
             if !self.alive[c as usize] {
                 continue;
             }
-            let v = self.cells[c as usize];
+            let v = self.cl[c as usize].v;
             if v.contains(&INF) {
                 continue;
             }
@@ -632,9 +703,9 @@ impl Triangulation {
                 out.inverted += 1;
             }
             for i in 0..4 {
-                let n = self.nbr[c as usize][i];
+                let n = self.cl[c as usize].n[i];
                 // Each facet between two finite cells once.
-                if n == NONE || !self.alive[n as usize] || self.cells[n as usize].contains(&INF) || n < c {
+                if n == NONE || !self.alive[n as usize] || self.cl[n as usize].v.contains(&INF) || n < c {
                     continue;
                 }
                 if !of(c) && !of(n) {
@@ -644,7 +715,7 @@ impl Triangulation {
                     continue;
                 }
                 out.non_regular += 1;
-                let q = self.cells[n as usize][self.mirror_index(c, n)];
+                let q = self.cl[n as usize].v[self.mirror_index(c, n)];
                 let violation = self.power_violation(&v, q);
                 out.max_violation = out.max_violation.max(violation);
                 if violation > tolerance {
@@ -658,11 +729,11 @@ impl Triangulation {
     /// -pi(q) / L^2 for point q and the orthosphere of the finite cell with vertices `v` (see
     /// [`Self::staleness`]); +infinity for a flat cell.
     fn power_violation(&self, v: &[u32; 4], q: u32) -> f64 {
-        let x = |i: usize| nalgebra::Vector3::from(self.pts[v[i] as usize]);
+        let x = |i: usize| nalgebra::Vector3::from(*self.pt(v[i]));
         // Weight w = |x|^2 - h (h is the lifted height of the point).
         let w = |k: u32| {
-            let p = nalgebra::Vector3::from(self.pts[k as usize]);
-            p.norm_squared() - self.h[k as usize]
+            let p = nalgebra::Vector3::from(*self.pt(k));
+            p.norm_squared() - self.ph[k as usize][3]
         };
         let x0 = x(0);
         let mut m = nalgebra::Matrix3::zeros();
@@ -676,7 +747,7 @@ impl Triangulation {
         }
         let Some(z) = m.lu().solve(&b) else { return f64::INFINITY };
         let rho2 = (x0 - z).norm_squared() - w(v[0]);
-        let pq = nalgebra::Vector3::from(self.pts[q as usize]);
+        let pq = nalgebra::Vector3::from(*self.pt(q));
         let pi = (pq - z).norm_squared() - w(q) - rho2;
         -pi / l2
     }
