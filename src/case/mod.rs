@@ -42,6 +42,19 @@ pub struct Case {
     pub flow: Option<FlowSection>,
     /// Swelling of the grains (Eq. 12); absent = the grains keep their size.
     pub swelling: Option<SwellingSection>,
+    /// Forces of the fluids on the grains (issue 14); absent = none (the paper's model).
+    pub forces: Option<ForcesSection>,
+}
+
+/// Forces of the fluids on the skeleton (`docs/method.md` §12): the pore pressures on the grains'
+/// sections and the throats' drag, `flow::forces`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ForcesSection {
+    /// Whether the fluids push on the grains: in a coupled swelling scene the forces act in the
+    /// DEM, held over each coupling interval; in a saturated solve they are computed and reported
+    /// (`summary.json`: `fluid_force_on_grains_n`, `fluid_force_on_walls_n`). Default false.
+    pub fluid: bool,
 }
 
 /// Where the water a swelling grain takes in comes from.

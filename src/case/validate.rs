@@ -488,6 +488,18 @@ impl Case {
             }
         }
 
+        if self.forces.is_some_and(|f| f.fluid) {
+            let coupled = self.swelling.as_ref().is_some_and(|s| s.wetting == crate::case::Wetting::Pores);
+            let saturated = self.flow.as_ref().is_some_and(|f| f.model == crate::case::FlowModel::Saturated);
+            if !(coupled || saturated) {
+                return Err(bad(
+                    "forces.fluid",
+                    true,
+                    "needs a coupled swelling scene (swelling.wetting = \"pores\") or a saturated solve (flow.model = \"saturated\"): the forces come from the pore pressures",
+                ));
+            }
+        }
+
         let o = &self.output;
         positive("output.progress_interval_s", o.progress_interval_s)?;
         between("output.flow_snapshot_saturation", o.flow_snapshot_saturation, (0.0, 1.0), "(0 = off)")?;

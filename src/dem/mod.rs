@@ -44,4 +44,6 @@ pub enum DemError {
     SlabTooThin { ranks: usize, range: f64 },
     #[error("random placement: placed only {placed} of {wanted} grains without overlap after {attempts} attempts")]
     Placement { placed: usize, wanted: usize, attempts: u64 },
+    #[error("grain {id} is owned here but has no external (fluid) force: it moved farther than a slab since the forces were set")]
+    NoExternalForce { id: u64 },
 }

@@ -12,6 +12,7 @@ use super::DemError;
 use crate::case::DampingSpec;
 use crate::par::{Comm, ExactSum, Slabs};
 use nalgebra::Vector3;
+use rustc_hash::FxHashMap;
 use std::time::Instant;
 
 /// Parameters of the DEM, fixed between set-up and the end of a stage.
@@ -156,6 +157,10 @@ pub struct DemPipeline {
     force_rebuild: bool,
     /// Histories to merge at the next rebuild (from a checkpoint).
     pending_history: Option<History>,
+    /// External forces by grain id \[N\] (the fluid's, held over a coupled interval), and the same
+    /// for the owned grains in their current order (empty until aligned after a rebuild).
+    external: Option<FxHashMap<u64, Vector3<f64>>>,
+    external_owned: Vec<Vector3<f64>>,
 }
 
 impl Default for DemPipeline {
@@ -184,7 +189,30 @@ impl DemPipeline {
             wall_sums: vec![ExactSum::default(); 12],
             force_rebuild: false,
             pending_history: None,
+            external: None,
+            external_owned: Vec::new(),
         }
+    }
+
+    /// Sets constant external forces on the grains, by id \[N\], from the next force evaluation on
+    /// (the map must hold every grain this rank may own until the next call: its own and its
+    /// neighbours'); `None` removes them.
+    pub fn set_external_forces(&mut self, forces: Option<FxHashMap<u64, Vector3<f64>>>) {
+        self.external = forces;
+        self.external_owned.clear();
+    }
+
+    /// The external forces of the owned grains in their current order (after a rebuild moved them).
+    fn align_external(&mut self, g: &Grains) -> Result<(), DemError> {
+        let Some(map) = &self.external else { return Ok(()) };
+        if self.external_owned.len() == g.owned {
+            return Ok(());
+        }
+        self.external_owned.clear();
+        for &id in &g.id[..g.owned] {
+            self.external_owned.push(*map.get(&id).ok_or(DemError::NoExternalForce { id })?);
+        }
+        Ok(())
     }
 
     /// Forgets the forces, so that the next step re-evaluates them first (after the state was changed
@@ -209,6 +237,7 @@ impl DemPipeline {
     pub fn prime(&mut self, g: &mut Grains, c: &mut Contacts, w: &mut Walls, p: &DemParams, comm: &Comm) -> Result<(), DemError> {
         if !self.primed {
             self.rebuild_all(g, c, w, p, comm)?;
+            self.align_external(g)?;
             self.last = self.evaluate_forces(g, c, w, p, comm);
             self.primed = true;
             self.force_rebuild = false;
@@ -266,6 +295,7 @@ impl DemPipeline {
             self.rebuild_all(g, c, w, p, comm)?;
             self.force_rebuild = false;
         }
+        self.align_external(g)?;
         let mut report = self.evaluate_forces(g, c, w, p, comm);
         report.rebuilt = rebuilt;
         report.stop = flags & 2 != 0;
@@ -295,6 +325,7 @@ impl DemPipeline {
     /// Histories out, migration (and re-balance), ghosts in, neighbour list. Collective.
     fn rebuild_all(&mut self, g: &mut Grains, c: &mut Contacts, w: &Walls, p: &DemParams, comm: &Comm) -> Result<(), DemError> {
         let t = Instant::now();
+        self.external_owned.clear();
         let mut history = History::collect(c, g);
         if let Some(extra) = self.pending_history.take() {
             history.extend(extra);
@@ -350,6 +381,12 @@ impl DemPipeline {
         for i in 0..g.len() {
             g.force[i] = if i < owned { p.gravity * g.mass[i] } else { Vector3::zeros() };
             g.torque[i] = Vector3::zeros();
+        }
+        // External forces act through the centres (a pressure adds no torque on a sphere).
+        if self.external_owned.len() == owned {
+            for (f, e) in g.force[..owned].iter_mut().zip(&self.external_owned) {
+                *f += e;
+            }
         }
         let record = self.record_per_grain;
         self.recorded = record;

@@ -34,6 +34,7 @@ use thiserror::Error;
 
 pub mod clusters;
 pub mod dynamic;
+pub mod forces;
 pub mod network;
 pub mod quasi_static;
 pub mod saturated;

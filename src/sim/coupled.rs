@@ -112,6 +112,14 @@ pub struct CoupledStage {
     pub end_reason: Option<String>,
     /// The sources and the new network of stage 3, for stage 4.
     pending: Option<(Sources, FlowNetwork)>,
+    /// Whether the fluids push on the grains (`forces.fluid`), the whole bed's fluid forces at the
+    /// start of the last interval, and the wall time spent computing them \[s\].
+    fluid_forces: bool,
+    pub fluid_totals: Option<crate::flow::forces::FluidTotals>,
+    fluid_force_s: f64,
+    /// Largest DEM step and coupling interval against the critical step of the fluid's added
+    /// stiffness alone, dt / (2 sqrt(m / k_f)), over grains and intervals [-].
+    fluid_stiffness_max: [f64; 3],
 }
 
 impl CoupledStage {
@@ -141,6 +149,10 @@ impl CoupledStage {
             growth_left: 1.0,
             end_reason: None,
             pending: None,
+            fluid_forces: sim.case.forces.is_some_and(|f| f.fluid),
+            fluid_totals: None,
+            fluid_force_s: 0.0,
+            fluid_stiffness_max: [0.0; 3],
         };
         if let Some(r) = &sim.restarted {
             let b = r.flow.as_ref().ok_or_else(|| setup(format!("checkpoint {} holds no flow state", r.checkpoint.display())))?;
@@ -218,6 +230,80 @@ impl CoupledStage {
             self.interval = (dt * 2f64.powi(k.clamp(-60.0, 60.0) as i32)).min(left).max(d.settings.min_time_step);
         }
         sim.timers.add(StageId::Growth, t.elapsed().as_secs_f64());
+        if self.fluid_forces {
+            let t = Instant::now();
+            self.push_grains(sim, flow, &cells, &owned, comm)?;
+            self.fluid_force_s += t.elapsed().as_secs_f64();
+        }
+        Ok(())
+    }
+
+    /// The fluid forces of the units around every owned grain at the start of the interval, held
+    /// in the DEM over it (`flow::forces`; collective).
+    fn push_grains(&mut self, sim: &mut Simulation, flow: &FlowStage, cells: &[(&CellRec, u64)], owned: &FxHashMap<u64, usize>, comm: &Comm) -> Result<(), SimError> {
+        use crate::flow::forces;
+        let tp = &flow.dynamic().tp;
+        // Each owned unit's saturated conductance to its neighbours [m^3/(Pa s)]: a saturated
+        // unit squeezed by a grain answers with a pressure of its volume rate over it.
+        let mu = sim.case.flow.as_ref().map_or(1e-3, |f| f.viscosity);
+        let mut cond = vec![0.0; tp.net.units.len()];
+        for (t, e) in tp.net.throats.iter().zip(&tp.net.ends) {
+            for &i in e {
+                cond[i] += t.conductance_factor / mu;
+            }
+        }
+        let unit = |u: u64| {
+            let i = tp.net.local(u).expect("an owned unit is in the network");
+            let (phase, s) = (tp.state.phase[i], tp.state.saturation[i]);
+            match tp.role[i] {
+                Role::Closed => (tp.p_air, 0.0, 0.0),
+                _ => (
+                    forces::unit_pressure(phase, s, tp.state.pressure[i], tp.p_air),
+                    tp.law[i].as_ref().map_or(0.0, |l| forces::unit_compliance(phase, s, tp.net.units[i].volume, l.ds_dp(s))),
+                    if phase == UnitPhase::Saturated && cond[i] > 0.0 { 1.0 / cond[i] } else { 0.0 },
+                ),
+            }
+        };
+        let ff = forces::on_cells(
+            cells.iter().map(|(c, u)| {
+                let (p, k, r) = unit(*u);
+                (*c, p, k, r)
+            }),
+            &flow.pores.points,
+            flow.pores.assembly.ids,
+        )
+        .map_err(setup)?;
+        self.fluid_totals = Some(forces::FluidTotals::of(&ff, comm));
+        let totals = coupling::sum_at_owners(&ff.grains, &|id| owned.contains_key(&id), comm).map_err(setup)?;
+        let g = &sim.grains;
+        // The added stiffness k_f against the DEM step and the coupling interval: a grain of mass m
+        // on k_f alone has the critical step 2 sqrt(m / k_f) (§12.5).
+        // The drag coefficient c_f of saturated units is held explicitly over the interval too: it
+        // needs the interval below 2 m / c_f.
+        let mut ratio = [0.0f64; 3];
+        let own: Vec<(u64, [f64; 3])> = (0..g.owned)
+            .map(|i| {
+                let f = totals.get(&g.id[i]).copied().unwrap_or([0.0; forces::PER_GRAIN]);
+                ratio[0] = ratio[0].max(critical_ratio(f[6], g.mass[i], sim.params.dt));
+                ratio[1] = ratio[1].max(critical_ratio(f[6], g.mass[i], self.interval));
+                ratio[2] = ratio[2].max(self.interval * f[7] / (2.0 * g.mass[i]));
+                (g.id[i], [f[0] + f[3], f[1] + f[4], f[2] + f[5]])
+            })
+            .collect();
+        comm.max_in_place(&mut ratio);
+        for k in 0..3 {
+            self.fluid_stiffness_max[k] = self.fluid_stiffness_max[k].max(ratio[k]);
+        }
+        if ratio[1] > 1.0 || ratio[2] > 1.0 {
+            return Err(setup(format!(
+                "fluid forces: the coupling interval of {:.3e} s is beyond the stability of the explicit coupling: {:.2} times the critical step of the fluid's \
+                 stiffness and {:.2} times that of its drag (at most 1; docs/method.md §12.5); the grains would be thrown about by the pressures they cause. \
+                 A smaller DEM step (dem.time_step_safety) or fewer substeps (swelling.max_dem_substeps) shortens the interval",
+                self.interval, ratio[1], ratio[2]
+            )));
+        }
+        let near = coupling::share_with_neighbours(&own, comm);
+        sim.pipeline.set_external_forces(Some(near.into_iter().map(|(id, f)| (id, nalgebra::Vector3::from(f))).collect()));
         Ok(())
     }
 
@@ -642,7 +728,36 @@ impl CoupledStage {
         if let Some(r) = &self.end_reason {
             s.set("end_cause", r.as_str());
         }
+        s.set("fluid_forces", self.fluid_forces);
+        if let Some(t) = &self.fluid_totals {
+            fluid_force_summary(s, t);
+            let mut ts = [self.fluid_force_s];
+            comm.max_in_place(&mut ts);
+            s.set("fluid_forces_time_s", ts[0]);
+            s.set("fluid_stiffness_dem_step_ratio_max", self.fluid_stiffness_max[0]);
+            s.set("fluid_stiffness_interval_ratio_max", self.fluid_stiffness_max[1]);
+            s.set("fluid_drag_interval_ratio_max", self.fluid_stiffness_max[2]);
+        }
     }
+}
+
+/// A step `dt` \[s\] against the critical step 2 sqrt(m / k) of a grain of mass `m` \[kg\] on a
+/// stiffness `k` \[N/m\] alone [-] (0 without one).
+fn critical_ratio(k: f64, m: f64, dt: f64) -> f64 {
+    if k > 0.0 && m > 0.0 {
+        dt / (2.0 * (m / k).sqrt())
+    } else {
+        0.0
+    }
+}
+
+/// The fluid-force figures of `summary.json` (issue 14).
+pub(crate) fn fluid_force_summary(s: &mut Summary, t: &crate::flow::forces::FluidTotals) {
+    s.set("fluid_force_on_grains_n", t.grains());
+    s.set("fluid_pressure_force_on_grains_n", t.grains_pressure);
+    s.set("fluid_drag_on_grains_n", t.grains_drag);
+    s.set("fluid_force_on_walls_n", t.walls);
+    s.set("fluid_force_closure_n", t.closure());
 }
 
 /// The grains this rank owns, as the pore assembly takes them.

@@ -802,26 +802,57 @@ impl Simulation {
             return Ok(());
         };
         let t = Instant::now();
-        let a = self.build_pores(&ps, comm)?;
-        self.check_porosity(&a, last)?;
+        let state = self.build_pore_state(&ps, comm)?;
+        let a = &state.assembly;
+        self.check_porosity(a, last)?;
         let build_s = t.elapsed().as_secs_f64();
-        io.file.write_pores(&a, ps.write_mesh, comm)?;
+        io.file.write_pores(a, ps.write_mesh, comm)?;
         self.timers.add(StageId::PoreAssembly, t.elapsed().as_secs_f64());
-        summary::pore_summary(s, &a, build_s, comm);
+        summary::pore_summary(s, a, build_s, comm);
         let Some(fs) = self.case.flow.clone().filter(|_| plan.contains(&StageId::SaturatedFlow)) else {
             return Ok(());
         };
         let t = Instant::now();
         let g = &self.grains;
         let surface = comm.sum((0..g.owned).map(|i| 4.0 * std::f64::consts::PI * g.radius[i] * g.radius[i]).sum());
-        let sol = crate::flow::solve_saturated(&a, &self.walls.position, surface, &fs, comm)?;
-        io.file.write_flow(&a, &sol.pressure, &sol.excluded, comm)?;
+        let sol = crate::flow::solve_saturated(a, &self.walls.position, surface, &fs, comm)?;
+        io.file.write_flow(a, &sol.pressure, &sol.excluded, comm)?;
         self.timers.add(StageId::SaturatedFlow, t.elapsed().as_secs_f64());
+        if self.case.forces.is_some_and(|f| f.fluid) {
+            let t = Instant::now();
+            let totals = Self::saturated_fluid_forces(&state, &sol, comm)?;
+            coupled::fluid_force_summary(s, &totals);
+            let mut ts = [t.elapsed().as_secs_f64()];
+            comm.max_in_place(&mut ts);
+            s.set("fluid_forces_time_s", ts[0]);
+            if let Some(k) = &sol.permeability {
+                // Everything but the two reservoirs' push on their open area carries the pressure
+                // drop times the section (docs/method.md §12.3).
+                let axis = k.axis;
+                let section = (0..3).filter(|&b| b != axis).map(|b| self.walls.position[2 * b + 1] - self.walls.position[2 * b]).product::<f64>();
+                let walls: f64 = (0..6).map(|w| totals.walls[w][axis]).sum::<f64>() - totals.hull[2 * axis][axis] - totals.hull[2 * axis + 1][axis];
+                let carried = totals.grains()[axis] + walls;
+                let expected = k.pressure_drop_pa * section;
+                s.set("fluid_force_balance_n", [carried, expected]);
+                s.set("fluid_force_balance_rel", (carried.abs() - expected.abs()).abs() / expected.abs().max(f64::MIN_POSITIVE));
+                let c = totals.closure();
+                s.set("fluid_force_closure_rel", c.iter().fold(0.0f64, |m, x| m.max(x.abs())) / expected.abs().max(f64::MIN_POSITIVE));
+            }
+        }
         let n = comm.sum(self.grains.owned as f64);
         let d_mean = 2.0 * comm.sum(self.grains.radius[..self.grains.owned].iter().sum()) / n.max(1.0);
         let phi = a.stats.network_void_volume / a.stats.box_volume;
         summary::flow_summary(s, &sol, fs.solver.method.name(), d_mean, phi);
         Ok(())
+    }
+
+    /// The fluid forces of a saturated solve's pressures on the grains and walls (collective).
+    fn saturated_fluid_forces(state: &crate::pore::PoreState, sol: &crate::flow::SaturatedFlow, comm: &Comm) -> Result<crate::flow::forces::FluidTotals, SimError> {
+        let a = &state.assembly;
+        let first = a.units.first().filter(|_| a.owned_units > 0).map_or(0, |u| u.gid);
+        let cells = state.cells_of_owned_units().map(|(c, u)| (c, sol.pressure[(u - first) as usize], 0.0, 0.0));
+        let ff = crate::flow::forces::on_cells(cells, &state.points, a.ids).map_err(|e| SimError::Setup(e.to_string()))?;
+        Ok(crate::flow::forces::FluidTotals::of(&ff, comm))
     }
 
     /// The DEM's porosity of the measurement `row` (spheres less the lenses of its contact pairs
@@ -852,11 +883,16 @@ impl Simulation {
 
     /// The pore-unit assembly of the current packing (collective).
     pub fn build_pores(&self, ps: &crate::case::PoresSection, comm: &Comm) -> Result<crate::pore::Assembly, SimError> {
+        Ok(self.build_pore_state(ps, comm)?.assembly)
+    }
+
+    /// [`Self::build_pores`] with the rank's points, cells and units kept (collective).
+    pub fn build_pore_state(&self, ps: &crate::case::PoresSection, comm: &Comm) -> Result<crate::pore::PoreState, SimError> {
         let g = &self.grains;
         let owned: Vec<crate::pore::cells::GrainPoint> =
             (0..g.owned).map(|i| crate::pore::cells::GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] }).collect();
         let slabs = self.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(self.case.dem.slab_axis.index()));
-        with_halo_hint(ps, |ps| crate::pore::build(&owned, &self.walls.position, &slabs, ps, comm))
+        with_halo_hint(ps, |ps| crate::pore::PoreState::build(&owned, &self.walls.position, &slabs, ps, comm))
     }
 
     /// Moves the protocol to its next phase (restoring the grains' friction after a compaction

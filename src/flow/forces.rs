@@ -1,0 +1,250 @@
+//! The forces the fluids exert on the grains and the walls (issue 14; docs/method.md §12).
+//!
+//! **Model.** The pressure in a pore unit is uniform (the pore finite-volume model), so the force
+//! the fluid of cell c exerts on the part of grain j's surface inside c is -p_c times the vector
+//! area of that spherical patch. The patch and the flat sections of the ball by the cell's facets
+//! through j's centre bound the region ball ∩ cell, whose vector area is zero; so the patch's
+//! vector area is minus that of the sections, and
+//!
+//!   F_{j,c} = p_c Σ_{facets f of c through j} A^s_{f,j} n_{f,c},
+//!
+//! with A^s_{f,j} the area of grain j's section in facet f and n_{f,c} the unit normal of f
+//! pointing out of c. Summed over the cells around a grain, each facet enters twice with opposite
+//! normals: F_j = Σ_f A^s_{f,j} (p_c - p_c') n_{f,c}, zero for a uniform pressure (to round-off).
+//!
+//! The pressure force alone does not carry the whole pressure drop of a flow: the drop across a
+//! throat also pushes on the fluid in the throat, A^w_f (p_c - p_c') n_f, which the fluid passes to
+//! the solid walls of the throat as viscous shear (Chareyre et al. 2012, Transp. Porous Media 94,
+//! 595). That drag is split among the facet's grains in proportion to the same section weights.
+//! Together the two parts give each facet's whole area A_f = A^s_f + A^w_f to its grains, and the
+//! sum over all cells of p_c Σ_f A_f n_{f,c} telescopes to the box boundary: the forces on the
+//! grains and on the walls balance the pressure drop times the section exactly (in exact
+//! arithmetic; to round-off here).
+//!
+//! **Which pressure.** Water pressure in saturated units, the air pressure in drained ones, and in
+//! a unit with an interface the saturation-weighted mean s p_w + (1 - s) p_a: the wetted fraction
+//! of the unit's surface sees the water, the rest the air (the caller decides, see
+//! [`unit_pressure`]).
+//!
+//! **Sections.** A facet's solid area A^s_f = A_f - A^w_f uses the exact fluid area of the cell
+//! geometry (`CellRec::fluid_area`); it is split among the facet's grains in proportion to their
+//! sectors r^2 theta / 2 (theta the facet's angle at the grain), which are the sections themselves
+//! when the grains do not overlap. A facet with no grain vertex (on the box hull, or between wall
+//! vertices) gives its force to the walls its vertices lie on.
+
+use crate::flow::UnitPhase;
+use crate::pore::cells::{IdSpace, PointSet};
+use crate::pore::geom::{facet_angles, triangle_area};
+use crate::pore::cells::CellRec;
+use nalgebra::Vector3;
+use rustc_hash::FxHashMap;
+use thiserror::Error;
+
+/// Values per grain in [`FluidForces::grains`]: the pressure part (x, y, z) and the throat drag
+/// part (x, y, z) \[N\], then the estimates of the stiffness \[N/m\] and of the drag coefficient
+/// \[N s/m\] the fluid adds (§12.5).
+pub const PER_GRAIN: usize = 8;
+
+/// One rank's partial fluid forces over the cells it was given.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FluidForces {
+    /// Per grain id, ascending: pressure part and throat drag part \[N\].
+    pub grains: Vec<(u64, [f64; PER_GRAIN])>,
+    /// Per wall (x_min, ..., z_max): the force on it \[N\].
+    pub walls: [[f64; 3]; 6],
+    /// The part of `walls` from the box hull's facets in each wall's plane: the traction of the
+    /// fluid on the wall's open area \[N\] (at a pressure reservoir, the reservoir's push).
+    pub hull: [[f64; 3]; 6],
+}
+
+#[derive(Debug, Clone, Error, PartialEq)]
+pub enum ForceError {
+    #[error("fluid forces: vertex {gid} of a cell is not among this rank's points (the halo is too thin)")]
+    MissingPoint { gid: u64 },
+}
+
+/// The pressure the fluids exert in a unit \[Pa\]: the water pressure `p_w` when saturated, the air
+/// pressure `p_a` when drained, s p_w + (1 - s) p_a with an interface.
+pub fn unit_pressure(phase: UnitPhase, saturation: f64, p_w: f64, p_a: f64) -> f64 {
+    match phase {
+        UnitPhase::Saturated => p_w,
+        UnitPhase::Drained => p_a,
+        UnitPhase::Interface => {
+            let s = saturation.clamp(0.0, 1.0);
+            s * p_w + (1.0 - s) * p_a
+        }
+    }
+}
+
+/// The compliance of a unit's pressure against a change of its void volume at fixed water
+/// \[Pa/m^3\], as felt by the grains: s^2 / (V ds/dp) with an interface (the unit's pc(s) law), 0
+/// when saturated (incompressible water answers through the flow, a drag, not a stiffness) or
+/// drained.
+pub fn unit_compliance(phase: UnitPhase, saturation: f64, volume: f64, ds_dp: f64) -> f64 {
+    if phase != UnitPhase::Interface || !(volume > 0.0) || !(ds_dp > 0.0) {
+        return 0.0;
+    }
+    let s = saturation.clamp(0.0, 1.0);
+    s * s / (volume * ds_dp)
+}
+
+/// The partial forces of the fluid in `cells` on the grains and walls, with the vertex positions
+/// from `points` (this rank's points, sorted by id). Each cell comes with its unit's pressure
+/// \[Pa\], [`unit_compliance`] \[Pa/m^3\] and flow resistance 1 / (sum of its throats'
+/// conductances) \[Pa s/m^3\] (0 = none). A grain's stiffness and drag estimates add, per cell,
+/// its share of the cell's facets squared times the compliance or the resistance: moving the
+/// grain by d along a facet normal changes the unit's void by about that area times d.
+pub fn on_cells<'a>(cells: impl Iterator<Item = (&'a CellRec, f64, f64, f64)>, points: &PointSet, ids: IdSpace) -> Result<FluidForces, ForceError> {
+    let pos = |gid: u64| -> Result<Vector3<f64>, ForceError> {
+        let k = points.gid.binary_search(&gid).map_err(|_| ForceError::MissingPoint { gid })?;
+        Ok(Vector3::from(points.pos[k]))
+    };
+    let mut grains: FxHashMap<u64, [f64; PER_GRAIN]> = FxHashMap::default();
+    let mut walls = [[0.0; 3]; 6];
+    let mut hull = [[0.0; 3]; 6];
+    for (c, p, compliance, resistance) in cells {
+        if p == 0.0 && compliance == 0.0 && resistance == 0.0 {
+            continue;
+        }
+        // Per vertex, its share of the cell's facet areas [m^2] (for the stiffness estimate).
+        let mut share = [0.0f64; 4];
+        let x: [Vector3<f64>; 4] = [pos(c.key[0])?, pos(c.key[1])?, pos(c.key[2])?, pos(c.key[3])?];
+        for i in 0..4 {
+            // The facet opposite vertex i, its vertices in ascending id (the order the cell on the
+            // other side uses too, so both compute the same areas and opposite normals).
+            let v: [usize; 3] = match i {
+                0 => [1, 2, 3],
+                1 => [0, 2, 3],
+                2 => [0, 1, 3],
+                _ => [0, 1, 2],
+            };
+            let xf = [x[v[0]], x[v[1]], x[v[2]]];
+            let cross = (xf[1] - xf[0]).cross(&(xf[2] - xf[0]));
+            let norm = cross.norm();
+            if norm == 0.0 {
+                continue;
+            }
+            let mut n = cross / norm;
+            if n.dot(&(x[i] - xf[0])) > 0.0 {
+                n = -n;
+            }
+            let area = triangle_area(&xf);
+            let fluid = c.fluid_area[i].clamp(0.0, area);
+            let solid = area - fluid;
+            let theta = facet_angles(&xf[0], &xf[1], &xf[2]);
+            let r = [c.radius[v[0]], c.radius[v[1]], c.radius[v[2]]];
+            let s: [f64; 3] = std::array::from_fn(|k| 0.5 * r[k] * r[k] * theta[k]);
+            let total: f64 = s.iter().sum();
+            if total > 0.0 {
+                for k in 0..3 {
+                    if s[k] == 0.0 {
+                        continue;
+                    }
+                    let w = s[k] / total;
+                    share[v[k]] += area * w;
+                    let e = grains.entry(c.key[v[k]]).or_insert([0.0; PER_GRAIN]);
+                    for a in 0..3 {
+                        e[a] += p * solid * w * n[a];
+                        e[3 + a] += p * fluid * w * n[a];
+                    }
+                }
+                continue;
+            }
+            // No grain: a facet in a wall's plane pushes on that wall; any other (between wall
+            // vertices of different walls) is shared by the walls its vertices lie on.
+            let key = [c.key[v[0]], c.key[v[1]], c.key[v[2]]];
+            let plane = ids.facet_walls(&key);
+            if let Some(w) = plane.iter().next() {
+                for a in 0..3 {
+                    walls[w][a] += p * area * n[a];
+                    hull[w][a] += p * area * n[a];
+                }
+                continue;
+            }
+            for &g in &key {
+                let on = ids.walls_of(g);
+                let m = on.iter().count();
+                for w in on.iter() {
+                    for a in 0..3 {
+                        walls[w][a] += p * area * n[a] / (3.0 * m as f64);
+                    }
+                }
+            }
+        }
+        if compliance > 0.0 || resistance > 0.0 {
+            for k in 0..4 {
+                if share[k] > 0.0 {
+                    let e = grains.entry(c.key[k]).or_insert([0.0; PER_GRAIN]);
+                    e[6] += share[k] * share[k] * compliance;
+                    e[7] += share[k] * share[k] * resistance;
+                }
+            }
+        }
+    }
+    let mut grains: Vec<(u64, [f64; PER_GRAIN])> = grains.into_iter().collect();
+    grains.sort_unstable_by_key(|e| e.0);
+    Ok(FluidForces { grains, walls, hull })
+}
+
+/// The whole bed's fluid forces (collective; exact sums, so independent of the rank count).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct FluidTotals {
+    /// Sum over the grains of the pressure part \[N\].
+    pub grains_pressure: [f64; 3],
+    /// Sum over the grains of the throat drag part \[N\].
+    pub grains_drag: [f64; 3],
+    /// Force on each wall \[N\].
+    pub walls: [[f64; 3]; 6],
+    /// Its part from the hull facets in the wall's plane \[N\] ([`FluidForces::hull`]).
+    pub hull: [[f64; 3]; 6],
+}
+
+impl FluidTotals {
+    /// The sums of every rank's partial forces `ff`.
+    pub fn of(ff: &FluidForces, comm: &crate::par::Comm) -> Self {
+        let mut sums = vec![crate::par::ExactSum::new(); PER_GRAIN + 36];
+        for (_, f) in &ff.grains {
+            for (k, v) in f.iter().enumerate() {
+                sums[k].add(*v);
+            }
+        }
+        for w in 0..6 {
+            for a in 0..3 {
+                sums[PER_GRAIN + 3 * w + a].add(ff.walls[w][a]);
+                sums[PER_GRAIN + 18 + 3 * w + a].add(ff.hull[w][a]);
+            }
+        }
+        comm.sum_exact(&mut sums);
+        let v = |k: usize| sums[k].value();
+        Self {
+            grains_pressure: [v(0), v(1), v(2)],
+            grains_drag: [v(3), v(4), v(5)],
+            walls: std::array::from_fn(|w| [v(PER_GRAIN + 3 * w), v(PER_GRAIN + 3 * w + 1), v(PER_GRAIN + 3 * w + 2)]),
+            hull: std::array::from_fn(|w| [v(PER_GRAIN + 18 + 3 * w), v(PER_GRAIN + 18 + 3 * w + 1), v(PER_GRAIN + 18 + 3 * w + 2)]),
+        }
+    }
+
+    /// The net force on the grains and all walls together \[N\]: zero, since every cell is closed
+    /// (§12.3), up to round-off.
+    pub fn closure(&self) -> [f64; 3] {
+        let g = self.grains();
+        std::array::from_fn(|a| g[a] + self.walls.iter().map(|w| w[a]).sum::<f64>())
+    }
+
+    /// Total force on the grains \[N\].
+    pub fn grains(&self) -> [f64; 3] {
+        std::array::from_fn(|a| self.grains_pressure[a] + self.grains_drag[a])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unit_pressure_weights_the_phases() {
+        assert_eq!(unit_pressure(UnitPhase::Saturated, 0.3, -100.0, 0.0), -100.0);
+        assert_eq!(unit_pressure(UnitPhase::Drained, 0.3, -100.0, 0.0), 0.0);
+        assert!((unit_pressure(UnitPhase::Interface, 0.25, -100.0, 20.0) - (-25.0 + 15.0)).abs() < 1e-12);
+    }
+}

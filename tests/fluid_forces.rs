@@ -1,0 +1,150 @@
+//! Fluid forces on the grains (issue 14, `swell_hpc::flow::forces`, docs/method.md §12).
+//!
+//! Expected: in a uniform pressure every grain feels no net force (to round-off) and each wall
+//! feels the pressure times its area, outwards; in a saturated permeameter the forces on the
+//! grains and the side walls balance the pressure drop times the section (to round-off), with the
+//! same forces on 1 and 2 ranks (to the solver's tolerance); in a coupled swelling bed the forces
+//! act on the grains and are the same on 1 and 2 ranks.
+
+mod common;
+
+use common::coupled_bed;
+use swell_hpc::case::PoresSection;
+use swell_hpc::flow::forces::{self, FluidTotals};
+use swell_hpc::par::slab::Slabs;
+use swell_hpc::par::Comm;
+use swell_hpc::pore::PoreState;
+
+#[test]
+fn uniform_pressure_pushes_no_grain_and_every_wall_by_p_times_its_area() {
+    let p = common::packing(400, 21);
+    let comm = Comm::local();
+    let st = PoreState::build(&p.grains, &p.walls, &Slabs::single(2), &PoresSection::default(), &comm).unwrap();
+    let pressure = 1234.5;
+    let ff = forces::on_cells(st.cells_of_owned_units().map(|(c, _)| (c, pressure, 0.0, 0.0)), &st.points, st.assembly.ids).unwrap();
+    assert_eq!(ff.grains.len(), p.grains.len(), "every grain is in some cell");
+    let r = p.grains[0].radius;
+    // The scale of one facet's force: p R^2.
+    let scale = pressure * r * r;
+    let worst = ff.grains.iter().map(|(_, f)| (0..3).map(|a| (f[a] + f[3 + a]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
+    println!("uniform pressure: largest net force component on a grain {worst:.3e} N, against p R^2 = {scale:.3e} N");
+    assert!(worst < 1e-12 * scale, "a grain in a uniform pressure feels {worst:e} N");
+    // Each wall: p times its area, along its outward normal.
+    let w = &p.walls.0;
+    let size = [w[1] - w[0], w[3] - w[2], w[5] - w[4]];
+    for (k, f) in ff.walls.iter().enumerate() {
+        let axis = k / 2;
+        let area = size[(axis + 1) % 3] * size[(axis + 2) % 3];
+        let expect = if k % 2 == 0 { -pressure * area } else { pressure * area };
+        assert!((f[axis] - expect).abs() < 1e-12 * pressure * area, "wall {k}: {f:?} against {expect}");
+        for b in (0..3).filter(|&b| b != axis) {
+            assert!(f[b].abs() < 1e-12 * pressure * area, "wall {k}: tangential {f:?}");
+        }
+    }
+    let t = FluidTotals::of(&ff, &comm);
+    println!("uniform pressure: grains in total {:?} N, pressure part {:?}", t.grains(), t.grains_pressure);
+}
+
+fn summary(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn vec3(v: &serde_json::Value) -> [f64; 3] {
+    let a = v.as_array().unwrap();
+    [0, 1, 2].map(|k| a[k].as_f64().unwrap())
+}
+
+#[test]
+fn permeameter_forces_balance_the_pressure_drop_on_one_and_two_ranks() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = common::packing(400, 21);
+    let pk = dir.path().join("packing.txt");
+    common::write_packing(&pk, &p);
+    let case = common::rigid_case(
+        dir.path(),
+        "forces",
+        &pk,
+        "halo_diameters = 3",
+        "[flow]\nfloating = \"exclude\"\nwalls.z_min = { kind = \"water\", pressure = 10.0 }\nwalls.z_max = { kind = \"water\", pressure = 0.0 }\n\
+         solver = { tolerance = 1e-13 }\n[forces]\nfluid = true\n",
+    );
+    let (o1, o2) = (dir.path().join("one"), dir.path().join("two"));
+    let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", o1.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let Some((ok, _, err)) = common::mpirun(2, &[case.to_str().unwrap(), "--out", o2.to_str().unwrap()]) else {
+        println!("mpirun not available: skipping the 2-rank run");
+        return;
+    };
+    assert!(ok, "{err}");
+    let (s1, s2) = (summary(&o1), summary(&o2));
+    let mut grains = Vec::new();
+    for s in [&s1, &s2] {
+        let bal = s["fluid_force_balance_n"].as_array().unwrap();
+        let rel = s["fluid_force_balance_rel"].as_f64().unwrap();
+        let g = vec3(&s["fluid_force_on_grains_n"]);
+        let (pres, drag) = (vec3(&s["fluid_pressure_force_on_grains_n"]), vec3(&s["fluid_drag_on_grains_n"]));
+        println!(
+            "permeameter on {} rank(s): grains + side walls {} N against dP A {} N (rel {rel:.2e}); grains {g:?} N = pressure {pres:?} + drag {drag:?}",
+            s["ranks"], bal[0], bal[1]
+        );
+        assert!(rel < 1e-10, "the fluid forces do not balance the pressure drop: {rel:e}");
+        // The flow pushes the grains along it (from z_min to z_max).
+        assert!(g[2] > 0.0 && pres[2] > 0.0 && drag[2] > 0.0);
+        grains.push(g);
+    }
+    let dev = (0..3).map(|a| (grains[0][a] - grains[1][a]).abs()).fold(0.0, f64::max) / grains[0][2].abs();
+    println!("1 vs 2 ranks: force on the grains differs by {dev:.2e} of its size");
+    assert!(dev < 1e-9);
+}
+
+#[test]
+fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
+    let dir = tempfile::tempdir().unwrap();
+    // Three coupling intervals (of one DEM step each): the forces of the third come from the
+    // state the forces of the first two moved. Later, this bed's runs on 1 and 2 ranks part at a
+    // discrete event (an air entry that the round-off of the pushed grains decides either way;
+    // docs/method.md §12.5).
+    let base = coupled_bed::case(dir.path(), "bed", 1_000_000, 5.0, 1.0e-5);
+    // The suction of the bed (2500 Pa) presses its top layer down with about pc times a grain's
+    // section, 250 times the plate's 10 Pa: 10 kPa grains would overlap by most of a radius
+    // (docs/method.md §12.5). Stiffer grains keep the contacts in the Hertz range.
+    let text = std::fs::read_to_string(&base).unwrap().replace("young_modulus = 10e3", "young_modulus = 1e6") + "[forces]\nfluid = true\n";
+    let case = dir.path().join("bed-forces.toml");
+    std::fs::write(&case, text).unwrap();
+    let (o1, o2) = (dir.path().join("one"), dir.path().join("two"));
+    coupled_bed::run(&case, &o1);
+    let s1 = coupled_bed::summary(&o1);
+    coupled_bed::check_balances(&s1);
+    assert_eq!(s1["fluid_forces"], true);
+    let g1 = vec3(&s1["fluid_force_on_grains_n"]);
+    let walls = s1["fluid_force_on_walls_n"].as_array().unwrap();
+    println!("coupled bed, 1 rank: grains {g1:?} N, walls {walls:?}, {} s of fluid forces", s1["fluid_forces_time_s"]);
+    assert!(g1.iter().all(|x| x.is_finite()));
+    let drag = s1["fluid_drag_interval_ratio_max"].as_f64().unwrap();
+    assert!(drag > 0.0 && drag < 1.0, "drag ratio {drag}");
+    let Some((ok, _, err)) = common::mpirun(2, &[case.to_str().unwrap(), "--out", o2.to_str().unwrap()]) else {
+        return;
+    };
+    assert!(ok, "{err}");
+    let s2 = coupled_bed::summary(&o2);
+    coupled_bed::check_balances(&s2);
+    let g2 = vec3(&s2["fluid_force_on_grains_n"]);
+    let scale = g1.iter().chain(&g2).map(|x| x.abs()).fold(0.0, f64::max).max(1e-30);
+    let dev = (0..3).map(|a| (g1[a] - g2[a]).abs()).fold(0.0, f64::max) / scale;
+    println!("coupled bed: 1 vs 2 ranks differ by {dev:.2e} of the largest component");
+    assert!(dev < 1e-9, "{g1:?} vs {g2:?}");
+}
+
+#[test]
+fn an_unstable_coupling_is_a_clear_error_not_grains_thrown_out_of_the_box() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = coupled_bed::case(dir.path(), "bed", 1_000_000, 5.0, 1e-3);
+    let text = std::fs::read_to_string(&base).unwrap().replace("young_modulus = 10e3", "young_modulus = 1e6") + "[forces]\nfluid = true\n";
+    let case = dir.path().join("unstable.toml");
+    std::fs::write(&case, text).unwrap();
+    let out = dir.path().join("out");
+    let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    println!("{}", err.lines().last().unwrap_or(""));
+    assert!(!ok);
+    assert!(err.contains("stability of the explicit coupling") && err.contains("dem.time_step_safety"), "{err}");
+}
