@@ -97,6 +97,18 @@ fn permeameter_forces_balance_the_pressure_drop_on_one_and_two_ranks() {
     assert!(dev < 1e-9);
 }
 
+/// The coupled test bed with the fluid forces on, run to `end_time` \[s\]. The suction of the bed
+/// (2500 Pa) presses its top layer down with about pc times a grain's section, 250 times the
+/// plate's 10 Pa: 10 kPa grains would overlap by most of a radius (docs/method.md §12.5). Stiffer
+/// grains keep the contacts in the Hertz range.
+fn forces_bed(dir: &std::path::Path, end_time: f64) -> std::path::PathBuf {
+    let base = coupled_bed::case(dir, "bed", 1_000_000, 5.0, end_time);
+    let text = std::fs::read_to_string(&base).unwrap().replace("young_modulus = 10e3", "young_modulus = 1e6") + "[forces]\nfluid = true\n";
+    let case = dir.join("bed-forces.toml");
+    std::fs::write(&case, text).unwrap();
+    case
+}
+
 #[test]
 fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
     let dir = tempfile::tempdir().unwrap();
@@ -104,13 +116,7 @@ fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
     // state the forces of the first two moved. Later, this bed's runs on 1 and 2 ranks part at a
     // discrete event (an air entry that the round-off of the pushed grains decides either way;
     // docs/method.md §12.5).
-    let base = coupled_bed::case(dir.path(), "bed", 1_000_000, 5.0, 1.0e-5);
-    // The suction of the bed (2500 Pa) presses its top layer down with about pc times a grain's
-    // section, 250 times the plate's 10 Pa: 10 kPa grains would overlap by most of a radius
-    // (docs/method.md §12.5). Stiffer grains keep the contacts in the Hertz range.
-    let text = std::fs::read_to_string(&base).unwrap().replace("young_modulus = 10e3", "young_modulus = 1e6") + "[forces]\nfluid = true\n";
-    let case = dir.path().join("bed-forces.toml");
-    std::fs::write(&case, text).unwrap();
+    let case = forces_bed(dir.path(), 1.0e-5);
     let (o1, o2) = (dir.path().join("one"), dir.path().join("two"));
     coupled_bed::run(&case, &o1);
     let s1 = coupled_bed::summary(&o1);
@@ -138,10 +144,7 @@ fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
 #[test]
 fn an_unstable_coupling_is_a_clear_error_not_grains_thrown_out_of_the_box() {
     let dir = tempfile::tempdir().unwrap();
-    let base = coupled_bed::case(dir.path(), "bed", 1_000_000, 5.0, 1e-3);
-    let text = std::fs::read_to_string(&base).unwrap().replace("young_modulus = 10e3", "young_modulus = 1e6") + "[forces]\nfluid = true\n";
-    let case = dir.path().join("unstable.toml");
-    std::fs::write(&case, text).unwrap();
+    let case = forces_bed(dir.path(), 1e-3);
     let out = dir.path().join("out");
     let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     println!("{}", err.lines().last().unwrap_or(""));

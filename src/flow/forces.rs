@@ -106,7 +106,7 @@ pub fn on_cells<'a>(cells: impl Iterator<Item = (&'a CellRec, f64, f64, f64)>, p
         if p == 0.0 && compliance == 0.0 && resistance == 0.0 {
             continue;
         }
-        // Per vertex, its share of the cell's facet areas [m^2] (for the stiffness estimate).
+        // Per vertex, its share of the cell's facet areas [m^2] (for the stiffness and drag estimates).
         let mut share = [0.0f64; 4];
         let x: [Vector3<f64>; 4] = [pos(c.key[0])?, pos(c.key[1])?, pos(c.key[2])?, pos(c.key[3])?];
         for i in 0..4 {
@@ -202,25 +202,27 @@ pub struct FluidTotals {
 impl FluidTotals {
     /// The sums of every rank's partial forces `ff`.
     pub fn of(ff: &FluidForces, comm: &crate::par::Comm) -> Self {
-        let mut sums = vec![crate::par::ExactSum::new(); PER_GRAIN + 36];
+        // The grains' six force components (pressure, drag), then the walls' and the hulls' 18 each.
+        let mut sums = vec![crate::par::ExactSum::new(); 6 + 36];
         for (_, f) in &ff.grains {
-            for (k, v) in f.iter().enumerate() {
-                sums[k].add(*v);
+            for k in 0..6 {
+                sums[k].add(f[k]);
             }
         }
         for w in 0..6 {
             for a in 0..3 {
-                sums[PER_GRAIN + 3 * w + a].add(ff.walls[w][a]);
-                sums[PER_GRAIN + 18 + 3 * w + a].add(ff.hull[w][a]);
+                sums[6 + 3 * w + a].add(ff.walls[w][a]);
+                sums[24 + 3 * w + a].add(ff.hull[w][a]);
             }
         }
         comm.sum_exact(&mut sums);
         let v = |k: usize| sums[k].value();
+        let xyz = |k: usize| [v(k), v(k + 1), v(k + 2)];
         Self {
-            grains_pressure: [v(0), v(1), v(2)],
-            grains_drag: [v(3), v(4), v(5)],
-            walls: std::array::from_fn(|w| [v(PER_GRAIN + 3 * w), v(PER_GRAIN + 3 * w + 1), v(PER_GRAIN + 3 * w + 2)]),
-            hull: std::array::from_fn(|w| [v(PER_GRAIN + 18 + 3 * w), v(PER_GRAIN + 18 + 3 * w + 1), v(PER_GRAIN + 18 + 3 * w + 2)]),
+            grains_pressure: xyz(0),
+            grains_drag: xyz(3),
+            walls: std::array::from_fn(|w| xyz(6 + 3 * w)),
+            hull: std::array::from_fn(|w| xyz(24 + 3 * w)),
         }
     }
 

@@ -245,7 +245,7 @@ impl CoupledStage {
         let tp = &flow.dynamic().tp;
         // Each owned unit's saturated conductance to its neighbours [m^3/(Pa s)]: a saturated
         // unit squeezed by a grain answers with a pressure of its volume rate over it.
-        let mu = sim.case.flow.as_ref().map_or(1e-3, |f| f.viscosity);
+        let mu = flow.dynamic().viscosity();
         let mut cond = vec![0.0; tp.net.units.len()];
         for (t, e) in tp.net.throats.iter().zip(&tp.net.ends) {
             for &i in e {

@@ -829,10 +829,9 @@ impl Simulation {
                 // Everything but the two reservoirs' push on their open area carries the pressure
                 // drop times the section (docs/method.md §12.3).
                 let axis = k.axis;
-                let section = (0..3).filter(|&b| b != axis).map(|b| self.walls.position[2 * b + 1] - self.walls.position[2 * b]).product::<f64>();
                 let walls: f64 = (0..6).map(|w| totals.walls[w][axis]).sum::<f64>() - totals.hull[2 * axis][axis] - totals.hull[2 * axis + 1][axis];
                 let carried = totals.grains()[axis] + walls;
-                let expected = k.pressure_drop_pa * section;
+                let expected = k.pressure_drop_pa * k.area_m2;
                 s.set("fluid_force_balance_n", [carried, expected]);
                 s.set("fluid_force_balance_rel", (carried.abs() - expected.abs()).abs() / expected.abs().max(f64::MIN_POSITIVE));
                 let c = totals.closure();
