@@ -21,7 +21,7 @@ fn uniform_pressure_pushes_no_grain_and_every_wall_by_p_times_its_area() {
     let comm = Comm::local();
     let st = PoreState::build(&p.grains, &p.walls, &Slabs::single(2), &PoresSection::default(), &comm).unwrap();
     let pressure = 1234.5;
-    let ff = forces::on_cells(st.cells_of_owned_units().map(|(c, _)| (c, pressure, 0.0, 0.0)), &st.points, st.assembly.ids).unwrap();
+    let ff = forces::on_cells(st.cells_of_owned_units().map(|(c, u)| (c, u, pressure, 0.0, 0.0)), &st.points, st.assembly.ids).unwrap();
     assert_eq!(ff.grains.len(), p.grains.len(), "every grain is in some cell");
     let r = p.grains[0].radius;
     // The scale of one facet's force: p R^2.
@@ -112,11 +112,11 @@ fn forces_bed(dir: &std::path::Path, end_time: f64) -> std::path::PathBuf {
 #[test]
 fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
     let dir = tempfile::tempdir().unwrap();
-    // Three coupling intervals (of one DEM step each): the forces of the third come from the
-    // state the forces of the first two moved. Later, this bed's runs on 1 and 2 ranks part at a
-    // discrete event (an air entry that the round-off of the pushed grains decides either way;
-    // docs/method.md §12.5).
-    let case = forces_bed(dir.path(), 1.0e-5);
+    // Two coupling intervals (of one DEM step each): the forces of the second come from the state
+    // the forces of the first moved. They agree to the flow solver's tolerance (1.7e-10 measured).
+    // At the third, this bed's runs on 1 and 2 ranks part at a discrete event: an air entry (8
+    // against 10 invasions) that the solver's round-off decides either way (docs/method.md §12.5).
+    let case = forces_bed(dir.path(), 7.0e-6);
     let (o1, o2) = (dir.path().join("one"), dir.path().join("two"));
     coupled_bed::run(&case, &o1);
     let s1 = coupled_bed::summary(&o1);
@@ -142,12 +142,56 @@ fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
 }
 
 #[test]
-fn an_unstable_coupling_is_a_clear_error_not_grains_thrown_out_of_the_box() {
+fn a_grain_thrown_by_the_pressures_is_a_clear_error_not_a_grain_out_of_the_box() {
+    // This bed rebuilds its triangulation at nearly every interval; the remap's misplaced unit
+    // volumes make squeezes the grains did not, and within a few intervals the pressures throw a
+    // grain (docs/method.md §12.6). The run stops there, naming the grain and the cause.
     let dir = tempfile::tempdir().unwrap();
     let case = forces_bed(dir.path(), 1e-3);
     let out = dir.path().join("out");
     let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     println!("{}", err.lines().last().unwrap_or(""));
     assert!(!ok);
-    assert!(err.contains("stability of the explicit coupling") && err.contains("dem.time_step_safety"), "{err}");
+    assert!(err.contains("radii in one coupling interval") && err.contains("remap"), "{err}");
+}
+
+/// One grain in free space under an external force F with the drag coefficient c, stepped with
+/// c dt / m from 1e-2 (inertial) to 1e4 (overdamped): the implicit drag takes it to the terminal
+/// velocity F / c without overshoot, where an explicit drag would diverge beyond c dt / m = 2.
+#[test]
+fn implicit_drag_reaches_the_terminal_velocity_at_any_step() {
+    use common::*;
+    use nalgebra::Vector3;
+    use rustc_hash::FxHashMap;
+    use swell_hpc::dem::{ExternalForce, Grains};
+    for a in [1e-2, 1.0, 10.0, 1e4] {
+        let mut g = Grains::default();
+        g.push(0, Vector3::new(0.0, 0.0, 0.5), R, RHO, 0);
+        let mut w = World::new(g, open_walls(), params(sap(0.1), swell_hpc::case::DampingSpec::None, 0.2, Vector3::zeros()));
+        let (m, dt) = (w.g.mass[0], w.p.dt);
+        let c = a * m / dt;
+        let f = Vector3::new(0.0, 0.0, -1e-4);
+        let set = |pipe: &mut swell_hpc::dem::DemPipeline, f: Vector3<f64>| {
+            pipe.set_external_forces(Some(FxHashMap::from_iter([(0u64, ExternalForce { force: f, drag: c })])))
+        };
+        set(&mut w.pipe, f);
+        let n = (20.0 * (1.0 + 1.0 / a)).ceil() as usize * 10;
+        let mut v_max = 0.0f64;
+        for _ in 0..n {
+            w.step();
+            v_max = v_max.max(w.g.vel[0].norm());
+        }
+        let terminal = f.z / c;
+        let v = w.g.vel[0].z;
+        println!("c dt / m = {a:e}: v {v:.6e} m/s after {n} steps, terminal {terminal:.6e}, largest |v| {v_max:.6e}");
+        assert!((v / terminal - 1.0).abs() < 1e-6, "{v} against {terminal}");
+        assert!(v_max <= terminal.abs() * (1.0 + 1e-12), "overshoot {v_max}");
+        // New forces take effect in the next step's first half kick: overdamped, the grain turns
+        // round within that step.
+        set(&mut w.pipe, -f);
+        w.step();
+        if a >= 1e4 {
+            assert!((w.g.vel[0].z / -terminal - 1.0).abs() < 1e-3, "{} after the swap", w.g.vel[0].z);
+        }
+    }
 }

@@ -30,7 +30,7 @@ pub mod walls;
 
 pub use contacts::Contacts;
 pub use grains::Grains;
-pub use step::{DemParams, DemPipeline, DemTimers, StepReport};
+pub use step::{DemParams, DemPipeline, DemTimers, ExternalForce, StepReport};
 pub use walls::{WallMask, WallPlanes, Walls};
 
 /// Errors of the DEM stages.

@@ -157,10 +157,25 @@ pub struct DemPipeline {
     force_rebuild: bool,
     /// Histories to merge at the next rebuild (from a checkpoint).
     pending_history: Option<History>,
-    /// External forces by grain id \[N\] (the fluid's, held over a coupled interval), and the same
-    /// for the owned grains in their current order (empty until aligned after a rebuild).
-    external: Option<FxHashMap<u64, Vector3<f64>>>,
-    external_owned: Vec<Vector3<f64>>,
+    /// External forces by grain id (the fluid's, held over a coupled interval), and the same for
+    /// the owned grains in their current order (empty until aligned after a rebuild).
+    external: Option<FxHashMap<u64, ExternalForce>>,
+    external_owned: Vec<ExternalForce>,
+    /// The drag coefficients of `external_owned` (empty when none has one) \[N s/m\].
+    external_drag: Vec<f64>,
+    /// New external forces were set: the next step puts them in place of the old in the stored forces.
+    external_swap: bool,
+}
+
+/// An external force on a grain through its centre: F - c v, with F held and the linear drag
+/// -c v taken implicitly in the velocity update, so that it is stable for any c dt / m (a grain
+/// overdamped by the water, docs/method.md §12.5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExternalForce {
+    /// The held part F \[N\].
+    pub force: Vector3<f64>,
+    /// The drag coefficient c \[N s/m\] (0 = none).
+    pub drag: f64,
 }
 
 impl Default for DemPipeline {
@@ -191,26 +206,50 @@ impl DemPipeline {
             pending_history: None,
             external: None,
             external_owned: Vec::new(),
+            external_drag: Vec::new(),
+            external_swap: false,
         }
     }
 
-    /// Sets constant external forces on the grains, by id \[N\], from the next force evaluation on
-    /// (the map must hold every grain this rank may own until the next call: its own and its
-    /// neighbours'); `None` removes them.
-    pub fn set_external_forces(&mut self, forces: Option<FxHashMap<u64, Vector3<f64>>>) {
+    /// Sets external forces on the grains, by id, from the next step on (the map must hold every
+    /// grain this rank may own until the next call: its own and its neighbours'); `None` removes
+    /// them.
+    pub fn set_external_forces(&mut self, forces: Option<FxHashMap<u64, ExternalForce>>) {
         self.external = forces;
-        self.external_owned.clear();
+        self.external_swap = true;
+    }
+
+    /// The new external forces in place of the old in the stored forces of the owned grains, so
+    /// that the step's first half kick uses the new force with the new drag.
+    fn swap_external(&mut self, g: &mut Grains) -> Result<(), DemError> {
+        if !self.external_swap {
+            return Ok(());
+        }
+        self.external_swap = false;
+        let old = std::mem::take(&mut self.external_owned);
+        self.align_external(g)?;
+        let owned = g.owned;
+        for i in 0..owned {
+            let o = if old.len() == owned { old[i].force } else { Vector3::zeros() };
+            let n = self.external_owned.get(i).map_or(Vector3::zeros(), |e| e.force);
+            g.force[i] += n - o;
+        }
+        Ok(())
     }
 
     /// The external forces of the owned grains in their current order (after a rebuild moved them).
     fn align_external(&mut self, g: &Grains) -> Result<(), DemError> {
-        let Some(map) = &self.external else { return Ok(()) };
-        if self.external_owned.len() == g.owned {
+        if self.external_owned.len() == g.owned && self.external.is_some() {
             return Ok(());
         }
         self.external_owned.clear();
+        self.external_drag.clear();
+        let Some(map) = &self.external else { return Ok(()) };
         for &id in &g.id[..g.owned] {
             self.external_owned.push(*map.get(&id).ok_or(DemError::NoExternalForce { id })?);
+        }
+        if self.external_owned.iter().any(|e| e.drag != 0.0) {
+            self.external_drag = self.external_owned.iter().map(|e| e.drag).collect();
         }
         Ok(())
     }
@@ -241,6 +280,7 @@ impl DemPipeline {
             self.last = self.evaluate_forces(g, c, w, p, comm);
             self.primed = true;
             self.force_rebuild = false;
+            self.external_swap = false;
         }
         Ok(())
     }
@@ -266,7 +306,8 @@ impl DemPipeline {
         self.prime(g, c, w, p, comm)?;
         let dt = p.dt;
         let t0 = Instant::now();
-        kick(g, p, 0.5 * dt);
+        self.swap_external(g)?;
+        kick(g, p, 0.5 * dt, &self.external_drag);
         // Drift, and in the same pass the skin test of the neighbour list (see `neighbor`): a grain
         // whose displacement plus growth since the last build exceeds half the skin forces a rebuild.
         let half = 0.5 * c.skin;
@@ -301,7 +342,7 @@ impl DemPipeline {
         report.stop = flags & 2 != 0;
 
         let t3 = Instant::now();
-        let check = kick(g, p, 0.5 * dt);
+        let check = kick(g, p, 0.5 * dt, &self.external_drag);
         self.times.integrate += t3.elapsed().as_secs_f64();
         if !check.is_finite() {
             let i = g.first_non_finite().unwrap_or(0);
@@ -326,6 +367,7 @@ impl DemPipeline {
     fn rebuild_all(&mut self, g: &mut Grains, c: &mut Contacts, w: &Walls, p: &DemParams, comm: &Comm) -> Result<(), DemError> {
         let t = Instant::now();
         self.external_owned.clear();
+        self.external_drag.clear();
         let mut history = History::collect(c, g);
         if let Some(extra) = self.pending_history.take() {
             history.extend(extra);
@@ -385,7 +427,7 @@ impl DemPipeline {
         // External forces act through the centres (a pressure adds no torque on a sphere).
         if self.external_owned.len() == owned {
             for (f, e) in g.force[..owned].iter_mut().zip(&self.external_owned) {
-                *f += e;
+                *f += e.force;
             }
         }
         let record = self.record_per_grain;
@@ -468,9 +510,11 @@ fn coords(g: &Grains, axis: usize) -> Vec<f64> {
     g.pos[..g.owned].iter().map(|x| x[axis]).collect()
 }
 
-/// Half kick v += h a, with local damping applied to the acceleration; returns a sum of the new
-/// velocities that is non-finite exactly when some velocity is (a free check for blow-ups).
-fn kick(g: &mut Grains, p: &DemParams, h: f64) -> f64 {
+/// Half kick v += h a, with local damping applied to the acceleration and the external drag
+/// coefficients `drag` of the owned grains (or none) implicit: v' = (v + h F / m) / (1 + h c / m),
+/// backward Euler in the drag. Returns a sum of the new velocities that is non-finite exactly when
+/// some velocity is (a free check for blow-ups).
+fn kick(g: &mut Grains, p: &DemParams, h: f64, drag: &[f64]) -> f64 {
     let lambda = p.local_damping;
     let mut check = 0.0;
     for i in 0..g.owned {
@@ -483,6 +527,9 @@ fn kick(g: &mut Grains, p: &DemParams, h: f64) -> f64 {
             }
         }
         g.vel[i] += f * (h / g.mass[i]);
+        if let Some(&c) = drag.get(i) {
+            g.vel[i] /= 1.0 + h * c / g.mass[i];
+        }
         g.angvel[i] += t * (h / g.inertia[i]);
         check += g.vel[i].x + g.vel[i].y + g.vel[i].z + g.angvel[i].x;
     }

@@ -250,8 +250,9 @@ impl DynamicFlow {
         self.tp.p_air - self.tp.state.pressure[i]
     }
 
-    /// Conductance of every local throat for the state at the start of the step [m^3/(Pa s)].
-    fn conductances(&self) -> Vec<f64> {
+    /// Conductance of every local throat for the state at the start of the step [m^3/(Pa s)]
+    /// (0 towards a drained or closed unit; a film's between two interface units).
+    pub fn conductances(&self) -> Vec<f64> {
         let net = &self.tp.net;
         let st = &self.tp.state;
         let mu = self.viscosity;

@@ -88,13 +88,22 @@ pub fn unit_compliance(phase: UnitPhase, saturation: f64, volume: f64, ds_dp: f6
     s * s / (volume * ds_dp)
 }
 
+/// One cell for [`on_cells`]: the cell, its unit's id, the unit's pressure \[Pa\],
+/// [`unit_compliance`] \[Pa/m^3\] and flow resistance 1 / (sum of its throats' conductances)
+/// \[Pa s/m^3\] (0 = none).
+pub type CellLoad<'a> = (&'a CellRec, u64, f64, f64, f64);
+
 /// The partial forces of the fluid in `cells` on the grains and walls, with the vertex positions
-/// from `points` (this rank's points, sorted by id). Each cell comes with its unit's pressure
-/// \[Pa\], [`unit_compliance`] \[Pa/m^3\] and flow resistance 1 / (sum of its throats'
-/// conductances) \[Pa s/m^3\] (0 = none). A grain's stiffness and drag estimates add, per cell,
-/// its share of the cell's facets squared times the compliance or the resistance: moving the
-/// grain by d along a facet normal changes the unit's void by about that area times d.
-pub fn on_cells<'a>(cells: impl Iterator<Item = (&'a CellRec, f64, f64, f64)>, points: &PointSet, ids: IdSpace) -> Result<FluidForces, ForceError> {
+/// from `points` (this rank's points, sorted by id). Every cell of a unit must come from the same
+/// rank (the unit's owner: the stiffness and drag estimates need the unit whole).
+///
+/// The estimates (§12.5): the force of unit u on grain j is p_u a_{j,u}, with a_{j,u} the sum of
+/// the weighted facet area vectors A_f w_j n_f of u's cells at j (facets between two cells of u
+/// cancel); by virtual work, moving j by dx changes u's void by -a_{j,u}·dx. A unit with
+/// compliance K_u then adds the stiffness K_u a a^T, one with resistance R_u the drag R_u a a^T;
+/// the grain's estimates are their traces Σ_u K_u |a_{j,u}|^2 and Σ_u R_u |a_{j,u}|^2, bounds of
+/// the largest eigenvalue of each.
+pub fn on_cells<'a>(cells: impl Iterator<Item = CellLoad<'a>>, points: &PointSet, ids: IdSpace) -> Result<FluidForces, ForceError> {
     let pos = |gid: u64| -> Result<Vector3<f64>, ForceError> {
         let k = points.gid.binary_search(&gid).map_err(|_| ForceError::MissingPoint { gid })?;
         Ok(Vector3::from(points.pos[k]))
@@ -102,12 +111,13 @@ pub fn on_cells<'a>(cells: impl Iterator<Item = (&'a CellRec, f64, f64, f64)>, p
     let mut grains: FxHashMap<u64, [f64; PER_GRAIN]> = FxHashMap::default();
     let mut walls = [[0.0; 3]; 6];
     let mut hull = [[0.0; 3]; 6];
-    for (c, p, compliance, resistance) in cells {
+    // Per (grain, unit): a_{j,u} [m^2] and the unit's compliance and resistance.
+    let mut area_vectors: FxHashMap<(u64, u64), ([f64; 3], f64, f64)> = FxHashMap::default();
+    for (c, unit, p, compliance, resistance) in cells {
         if p == 0.0 && compliance == 0.0 && resistance == 0.0 {
             continue;
         }
-        // Per vertex, its share of the cell's facet areas [m^2] (for the stiffness and drag estimates).
-        let mut share = [0.0f64; 4];
+        let estimate = compliance > 0.0 || resistance > 0.0;
         let x: [Vector3<f64>; 4] = [pos(c.key[0])?, pos(c.key[1])?, pos(c.key[2])?, pos(c.key[3])?];
         for i in 0..4 {
             // The facet opposite vertex i, its vertices in ascending id (the order the cell on the
@@ -141,11 +151,16 @@ pub fn on_cells<'a>(cells: impl Iterator<Item = (&'a CellRec, f64, f64, f64)>, p
                         continue;
                     }
                     let w = s[k] / total;
-                    share[v[k]] += area * w;
                     let e = grains.entry(c.key[v[k]]).or_insert([0.0; PER_GRAIN]);
                     for a in 0..3 {
                         e[a] += p * solid * w * n[a];
                         e[3 + a] += p * fluid * w * n[a];
+                    }
+                    if estimate {
+                        let av = area_vectors.entry((c.key[v[k]], unit)).or_insert(([0.0; 3], compliance, resistance));
+                        for a in 0..3 {
+                            av.0[a] += area * w * n[a];
+                        }
                     }
                 }
                 continue;
@@ -171,15 +186,15 @@ pub fn on_cells<'a>(cells: impl Iterator<Item = (&'a CellRec, f64, f64, f64)>, p
                 }
             }
         }
-        if compliance > 0.0 || resistance > 0.0 {
-            for k in 0..4 {
-                if share[k] > 0.0 {
-                    let e = grains.entry(c.key[k]).or_insert([0.0; PER_GRAIN]);
-                    e[6] += share[k] * share[k] * compliance;
-                    e[7] += share[k] * share[k] * resistance;
-                }
-            }
-        }
+    }
+    // In ascending (grain, unit) order, so that each grain's sums do not depend on the hash order.
+    let mut area_vectors: Vec<_> = area_vectors.into_iter().collect();
+    area_vectors.sort_unstable_by_key(|e| e.0);
+    for ((grain, _), (a, compliance, resistance)) in area_vectors {
+        let a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+        let e = grains.get_mut(&grain).expect("a grain with an area vector has a force entry");
+        e[6] += a2 * compliance;
+        e[7] += a2 * resistance;
     }
     let mut grains: Vec<(u64, [f64; PER_GRAIN])> = grains.into_iter().collect();
     grains.sort_unstable_by_key(|e| e.0);

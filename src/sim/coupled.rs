@@ -53,6 +53,14 @@ const AT_MAX: f64 = 1e-3;
 /// Slack [in powers of two] of the choice of the interval against the flow's own next step.
 const INTERVAL_SLACK: f64 = 1e-6;
 
+/// The coupling interval with fluid forces stays below this fraction of the stable interval of
+/// the menisci's stiffness held over it (§12.5).
+const FLUID_INTERVAL_SAFETY: f64 = 0.5;
+
+/// With fluid forces, a grain that moves more than this many of its radii in one interval stops
+/// the run: the pressures threw it (§12.6; the blow-ups measured threw grains 1.8 radii and more).
+const THROWN: f64 = 1.0;
+
 /// Why the triangulation was rebuilt: the kept one's staleness ([`crate::pore::Stale`]), or a
 /// checkpoint (which holds the state on a new triangulation, the one a restart builds).
 pub const REBUILD_REASONS: [&str; 6] = ["inverted", "non_regular", "grain_lost", "uncertified", "cross_check", "checkpoint"];
@@ -120,6 +128,8 @@ pub struct CoupledStage {
     /// Largest DEM step and coupling interval against the critical step of the fluid's added
     /// stiffness alone, dt / (2 sqrt(m / k_f)), over grains and intervals [-].
     fluid_stiffness_max: [f64; 3],
+    /// Largest displacement of a grain over one interval, in its radii, with fluid forces [-].
+    fluid_displacement_max: f64,
 }
 
 impl CoupledStage {
@@ -153,6 +163,7 @@ impl CoupledStage {
             fluid_totals: None,
             fluid_force_s: 0.0,
             fluid_stiffness_max: [0.0; 3],
+            fluid_displacement_max: 0.0,
         };
         if let Some(r) = &sim.restarted {
             let b = r.flow.as_ref().ok_or_else(|| setup(format!("checkpoint {} holds no flow state", r.checkpoint.display())))?;
@@ -209,6 +220,16 @@ impl CoupledStage {
         self.growth_left = left[0];
         self.wetted_area_fraction = if area[1] > 0.0 { area[0] / area[1] } else { 0.0 };
         growth.per_grain = coupling::share_with_neighbours(&own, comm);
+        // The fluid forces of the interval's start (they bound the interval).
+        let mut fluid_s = 0.0;
+        let pushed = if self.fluid_forces {
+            let t = Instant::now();
+            let p = self.fluid_forces_now(sim, flow, &cells, &owned, comm)?;
+            fluid_s = t.elapsed().as_secs_f64();
+            Some(p)
+        } else {
+            None
+        };
         // The interval.
         let end_time = sim.case.run.end_time.unwrap_or(f64::INFINITY);
         // A power of two times the DEM step: the choice does not move with the round-off of the
@@ -224,41 +245,52 @@ impl CoupledStage {
             let n = if k >= 0.0 { 2f64.powi(k.min(62.0) as i32) as u64 } else { 1 };
             let n_left = ((left / dt).round() as u64).max(1);
             self.substeps = n.min(self.max_substeps).min(n_left);
+            // The menisci's stiffness, held over the interval, bounds it (§12.5).
+            if let Some(p) = &pushed {
+                while self.substeps > 1 && self.substeps as f64 * dt > FLUID_INTERVAL_SAFETY * p.stable_interval {
+                    self.substeps /= 2;
+                }
+            }
             self.interval = self.substeps as f64 * dt;
         } else {
             self.substeps = 0;
             self.interval = (dt * 2f64.powi(k.clamp(-60.0, 60.0) as i32)).min(left).max(d.settings.min_time_step);
         }
-        sim.timers.add(StageId::Growth, t.elapsed().as_secs_f64());
-        if self.fluid_forces {
+        sim.timers.add(StageId::Growth, t.elapsed().as_secs_f64() - fluid_s);
+        if let Some(p) = pushed {
             let t = Instant::now();
-            self.push_grains(sim, flow, &cells, &owned, comm)?;
-            self.fluid_force_s += t.elapsed().as_secs_f64();
+            self.push_grains(sim, p, comm)?;
+            self.fluid_force_s += fluid_s + t.elapsed().as_secs_f64();
         }
         Ok(())
     }
 
-    /// The fluid forces of the units around every owned grain at the start of the interval, held
-    /// in the DEM over it (`flow::forces`; collective).
-    fn push_grains(&mut self, sim: &mut Simulation, flow: &FlowStage, cells: &[(&CellRec, u64)], owned: &FxHashMap<u64, usize>, comm: &Comm) -> Result<(), SimError> {
+    /// The fluid forces of the units around every owned grain at the start of the interval, to be
+    /// held in the DEM over it (`flow::forces`; collective).
+    fn fluid_forces_now(&mut self, sim: &Simulation, flow: &FlowStage, cells: &[(&CellRec, u64)], owned: &FxHashMap<u64, usize>, comm: &Comm) -> Result<Pushed, SimError> {
         use crate::flow::forces;
         let tp = &flow.dynamic().tp;
-        // Each owned unit's saturated conductance to its neighbours [m^3/(Pa s)]: a saturated
-        // unit squeezed by a grain answers with a pressure of its volume rate over it.
-        let mu = flow.dynamic().viscosity();
+        // Each owned unit's conductance to its neighbours in the current state [m^3/(Pa s)]: a
+        // saturated unit squeezed by a grain answers with a pressure of its volume rate over it.
+        // The state's, not the saturated throats': a small unit held to its cluster by one thin
+        // throat, its others towards drained units, answers a squeeze with 1e7 Pa where the
+        // saturated conductances promise 1e2 (measured on scene #4's bed).
         let mut cond = vec![0.0; tp.net.units.len()];
-        for (t, e) in tp.net.throats.iter().zip(&tp.net.ends) {
+        for (k, e) in flow.dynamic().conductances().into_iter().zip(&tp.net.ends) {
             for &i in e {
-                cond[i] += t.conductance_factor / mu;
+                cond[i] += k;
             }
         }
         let unit = |u: u64| {
             let i = tp.net.local(u).expect("an owned unit is in the network");
             let (phase, s) = (tp.state.phase[i], tp.state.saturation[i]);
+            let p = forces::unit_pressure(phase, s, tp.state.pressure[i], tp.p_air);
             match tp.role[i] {
                 Role::Closed => (tp.p_air, 0.0, 0.0),
-                _ => (
-                    forces::unit_pressure(phase, s, tp.state.pressure[i], tp.p_air),
+                // A reservoir holds its pressure whatever the grains do.
+                Role::Reservoir(_) => (p, 0.0, 0.0),
+                Role::Free => (
+                    p,
                     tp.law[i].as_ref().map_or(0.0, |l| forces::unit_compliance(phase, s, tp.net.units[i].volume, l.ds_dp(s))),
                     if phase == UnitPhase::Saturated && cond[i] > 0.0 { 1.0 / cond[i] } else { 0.0 },
                 ),
@@ -267,7 +299,7 @@ impl CoupledStage {
         let ff = forces::on_cells(
             cells.iter().map(|(c, u)| {
                 let (p, k, r) = unit(*u);
-                (*c, p, k, r)
+                (*c, *u, p, k, r)
             }),
             &flow.pores.points,
             flow.pores.assembly.ids,
@@ -276,34 +308,50 @@ impl CoupledStage {
         self.fluid_totals = Some(forces::FluidTotals::of(&ff, comm));
         let totals = coupling::sum_at_owners(&ff.grains, &|id| owned.contains_key(&id), comm).map_err(setup)?;
         let g = &sim.grains;
-        // The added stiffness k_f against the DEM step and the coupling interval: a grain of mass m
-        // on k_f alone has the critical step 2 sqrt(m / k_f) (§12.5).
-        // The drag coefficient c_f of saturated units is held explicitly over the interval too: it
-        // needs the interval below 2 m / c_f.
-        let mut ratio = [0.0f64; 3];
-        let own: Vec<(u64, [f64; 3])> = (0..g.owned)
+        // The force of the units at the start of the interval comes from the grains' motion over
+        // the last one (the squeezed water's drag) and from where they are (the menisci's
+        // stiffness). The drag is linearised about the grain's velocity v0 now: F0 + c_f (v0 - v),
+        // with -c_f v implicit in the DEM, stable however overdamped the grain (c_f dt / m >> 1,
+        // §12.5). The stiffness k_f stays explicit over the interval: it needs the interval below
+        // max(c_f, 2 sqrt(m k_f)) / k_f (the overdamped and the inertial limits).
+        // [DEM step against the inertial limit, smallest stable interval, largest c_f / (2 m)]
+        let mut bounds = [0.0f64, -f64::INFINITY, 0.0];
+        let own: Vec<(u64, [f64; 4])> = (0..g.owned)
             .map(|i| {
                 let f = totals.get(&g.id[i]).copied().unwrap_or([0.0; forces::PER_GRAIN]);
-                ratio[0] = ratio[0].max(critical_ratio(f[6], g.mass[i], sim.params.dt));
-                ratio[1] = ratio[1].max(critical_ratio(f[6], g.mass[i], self.interval));
-                ratio[2] = ratio[2].max(self.interval * f[7] / (2.0 * g.mass[i]));
-                (g.id[i], [f[0] + f[3], f[1] + f[4], f[2] + f[5]])
+                let (k, c, m) = (f[6], f[7], g.mass[i]);
+                bounds[0] = bounds[0].max(critical_ratio(k, m, sim.params.dt));
+                if k > 0.0 {
+                    bounds[1] = bounds[1].max(-stable_held_interval(k, c, m));
+                }
+                bounds[2] = bounds[2].max(c / (2.0 * m));
+                let v = g.vel[i];
+                (g.id[i], [f[0] + f[3] + c * v.x, f[1] + f[4] + c * v.y, f[2] + f[5] + c * v.z, c])
             })
             .collect();
-        comm.max_in_place(&mut ratio);
+        comm.max_in_place(&mut bounds);
+        Ok(Pushed { own, dem_step_ratio: bounds[0], stable_interval: -bounds[1], drag_rate: bounds[2] })
+    }
+
+    /// The fluid forces of [`CoupledStage::fluid_forces_now`] set in the DEM for the interval, and
+    /// their ratios against it (collective).
+    fn push_grains(&mut self, sim: &mut Simulation, p: Pushed, comm: &Comm) -> Result<(), SimError> {
+        let ratio = [p.dem_step_ratio, self.interval / p.stable_interval, self.interval * p.drag_rate];
         for k in 0..3 {
             self.fluid_stiffness_max[k] = self.fluid_stiffness_max[k].max(ratio[k]);
         }
-        if ratio[1] > 1.0 || ratio[2] > 1.0 {
+        if ratio[1] > 1.0 {
             return Err(setup(format!(
-                "fluid forces: the coupling interval of {:.3e} s is beyond the stability of the explicit coupling: {:.2} times the critical step of the fluid's \
-                 stiffness and {:.2} times that of its drag (at most 1; docs/method.md §12.5); the grains would be thrown about by the pressures they cause. \
-                 A smaller DEM step (dem.time_step_safety) or fewer substeps (swelling.max_dem_substeps) shortens the interval",
-                self.interval, ratio[1], ratio[2]
+                "fluid forces: one DEM step of {:.3e} s is already {:.2} times the stable interval of the menisci's stiffness, held over it \
+                 (at most 1; docs/method.md §12.5); the grains would be thrown about by the pressures they cause. \
+                 A smaller DEM step (dem.time_step_safety) shortens the interval",
+                self.interval, ratio[1]
             )));
         }
-        let near = coupling::share_with_neighbours(&own, comm);
-        sim.pipeline.set_external_forces(Some(near.into_iter().map(|(id, f)| (id, nalgebra::Vector3::from(f))).collect()));
+        let near = coupling::share_with_neighbours(&p.own, comm);
+        sim.pipeline.set_external_forces(Some(
+            near.into_iter().map(|(id, f)| (id, crate::dem::ExternalForce { force: nalgebra::Vector3::new(f[0], f[1], f[2]), drag: f[3] })).collect(),
+        ));
         Ok(())
     }
 
@@ -319,6 +367,9 @@ impl CoupledStage {
             sim.timers.add(StageId::Growth, t.elapsed().as_secs_f64());
             return Ok(());
         }
+        // With fluid forces, each grain's displacement over the interval is watched (§12.5).
+        let start: Option<FxHashMap<u64, nalgebra::Vector3<f64>>> =
+            self.fluid_forces.then(|| (0..sim.grains.owned).map(|i| (sim.grains.id[i], sim.grains.pos[i])).collect());
         for k in 0..self.substeps {
             if k > 0 {
                 sim.step += 1;
@@ -331,6 +382,32 @@ impl CoupledStage {
             let t = Instant::now();
             dem.step(sim, k + 1 == self.substeps, comm)?;
             sim.timers.add(StageId::Dem, t.elapsed().as_secs_f64());
+        }
+        if let Some(start) = start {
+            let g = &sim.grains;
+            let mut worst = [0.0f64, 0.0];
+            for i in 0..g.owned {
+                if let Some(x0) = start.get(&g.id[i]) {
+                    let r = (g.pos[i] - x0).norm() / g.radius[i];
+                    if r > worst[0] {
+                        worst = [r, g.id[i] as f64];
+                    }
+                }
+            }
+            let mut all = [worst[0]];
+            comm.max_in_place(&mut all);
+            self.fluid_displacement_max = self.fluid_displacement_max.max(all[0]);
+            if all[0] > THROWN {
+                let mut id = [if worst[0] == all[0] { worst[1] } else { -1.0 }];
+                comm.max_in_place(&mut id);
+                let id = id[0] as u64;
+                return Err(setup(format!(
+                    "fluid forces: grain {id} moved {:.2} radii in one coupling interval (at most {THROWN}); the pore pressures threw it. \
+                     Where a rebuild's remap misplaces a unit's volume, the flow answers with a squeeze the grains did not make, and they feel it \
+                     (docs/method.md §12.6: fluid forces in a bed that rebuilds its triangulation need a conservative remap of the cells, not built yet)",
+                    all[0]
+                )));
+            }
         }
         Ok(())
     }
@@ -737,6 +814,7 @@ impl CoupledStage {
             s.set("fluid_stiffness_dem_step_ratio_max", self.fluid_stiffness_max[0]);
             s.set("fluid_stiffness_interval_ratio_max", self.fluid_stiffness_max[1]);
             s.set("fluid_drag_interval_ratio_max", self.fluid_stiffness_max[2]);
+            s.set("fluid_displacement_ratio_max", self.fluid_displacement_max);
         }
     }
 }
@@ -749,6 +827,26 @@ fn critical_ratio(k: f64, m: f64, dt: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// The longest interval \[s\] over which a stiffness `k` \[N/m\] can be held on a grain of mass
+/// `m` \[kg\] with the implicit drag `c` \[N s/m\]: max(c, 2 sqrt(m k)) / k; overdamped, an
+/// explicit step of the relaxation time c / k, inertial, half the critical step 2 sqrt(m / k)
+/// (§12.5).
+fn stable_held_interval(k: f64, c: f64, m: f64) -> f64 {
+    c.max(2.0 * (m * k).sqrt()) / k
+}
+
+/// The fluid forces of the interval's start, per owned grain (the held force F0 + c_f v0 \[N\]
+/// and c_f \[N s/m\]), with the bounds they set on the interval (collective maxima and minima).
+struct Pushed {
+    own: Vec<(u64, [f64; 4])>,
+    /// The DEM step against the inertial critical step of k_f [-].
+    dem_step_ratio: f64,
+    /// The smallest [`stable_held_interval`] \[s\] (infinite without menisci).
+    stable_interval: f64,
+    /// The largest c_f / (2 m) \[1/s\].
+    drag_rate: f64,
 }
 
 /// The fluid-force figures of `summary.json` (issue 14).
