@@ -45,10 +45,6 @@ fn uniform_pressure_pushes_no_grain_and_every_wall_by_p_times_its_area() {
     println!("uniform pressure: grains in total {:?} N, pressure part {:?}", t.grains(), t.grains_pressure);
 }
 
-fn summary(dir: &std::path::Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
-}
-
 fn vec3(v: &serde_json::Value) -> [f64; 3] {
     let a = v.as_array().unwrap();
     [0, 1, 2].map(|k| a[k].as_f64().unwrap())
@@ -69,14 +65,13 @@ fn permeameter_forces_balance_the_pressure_drop_on_one_and_two_ranks() {
          solver = { tolerance = 1e-13 }\n[forces]\nfluid = true\n",
     );
     let (o1, o2) = (dir.path().join("one"), dir.path().join("two"));
-    let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", o1.to_str().unwrap()]);
-    assert!(ok, "{err}");
+    coupled_bed::run(&case, &o1);
     let Some((ok, _, err)) = common::mpirun(2, &[case.to_str().unwrap(), "--out", o2.to_str().unwrap()]) else {
         println!("mpirun not available: skipping the 2-rank run");
         return;
     };
     assert!(ok, "{err}");
-    let (s1, s2) = (summary(&o1), summary(&o2));
+    let (s1, s2) = (coupled_bed::summary(&o1), coupled_bed::summary(&o2));
     let mut grains = Vec::new();
     for s in [&s1, &s2] {
         let bal = s["fluid_force_balance_n"].as_array().unwrap();

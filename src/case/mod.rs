@@ -52,7 +52,8 @@ pub struct Case {
 #[serde(deny_unknown_fields, default)]
 pub struct ForcesSection {
     /// Whether the fluids push on the grains: in a coupled swelling scene the forces act in the
-    /// DEM, held over each coupling interval; in a saturated solve they are computed and reported
+    /// DEM over each coupling interval, the water's drag implicit in its steps; in a saturated
+    /// solve they are computed and reported
     /// (`summary.json`: `fluid_force_on_grains_n`, `fluid_force_on_walls_n`). Default false.
     pub fluid: bool,
 }

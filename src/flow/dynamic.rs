@@ -240,11 +240,6 @@ impl DynamicFlow {
         })
     }
 
-    /// Water viscosity mu \[Pa s\].
-    pub fn viscosity(&self) -> f64 {
-        self.viscosity
-    }
-
     /// Capillary pressure of local unit i from its state \[Pa\].
     fn pc(&self, i: usize) -> f64 {
         self.tp.p_air - self.tp.state.pressure[i]

@@ -123,10 +123,12 @@ pub struct CoupledStage {
     /// Whether the fluids push on the grains (`forces.fluid`), the whole bed's fluid forces at the
     /// start of the last interval, and the wall time spent computing them \[s\].
     fluid_forces: bool,
-    pub fluid_totals: Option<crate::flow::forces::FluidTotals>,
+    fluid_totals: Option<crate::flow::forces::FluidTotals>,
     fluid_force_s: f64,
-    /// Largest DEM step and coupling interval against the critical step of the fluid's added
-    /// stiffness alone, dt / (2 sqrt(m / k_f)), over grains and intervals [-].
+    /// Largest over grains and intervals [-]: the DEM step against the critical step of the
+    /// menisci's added stiffness alone, dt / (2 sqrt(m / k_f)); the interval against the stable
+    /// interval of that stiffness held over it ([`stable_held_interval`]); the interval against
+    /// 2 m / c_f of the water's drag.
     fluid_stiffness_max: [f64; 3],
     /// Largest displacement of a grain over one interval, in its radii, with fluid forces [-].
     fluid_displacement_max: f64,
@@ -807,10 +809,7 @@ impl CoupledStage {
         }
         s.set("fluid_forces", self.fluid_forces);
         if let Some(t) = &self.fluid_totals {
-            fluid_force_summary(s, t);
-            let mut ts = [self.fluid_force_s];
-            comm.max_in_place(&mut ts);
-            s.set("fluid_forces_time_s", ts[0]);
+            fluid_force_summary(s, t, self.fluid_force_s, comm);
             s.set("fluid_stiffness_dem_step_ratio_max", self.fluid_stiffness_max[0]);
             s.set("fluid_stiffness_interval_ratio_max", self.fluid_stiffness_max[1]);
             s.set("fluid_drag_interval_ratio_max", self.fluid_stiffness_max[2]);
@@ -849,8 +848,12 @@ struct Pushed {
     drag_rate: f64,
 }
 
-/// The fluid-force figures of `summary.json` (issue 14).
-pub(crate) fn fluid_force_summary(s: &mut Summary, t: &crate::flow::forces::FluidTotals) {
+/// The fluid-force figures of `summary.json` (issue 14), with this rank's wall time spent on them
+/// `time_s` \[s\] (collective: the largest over ranks is reported).
+pub(crate) fn fluid_force_summary(s: &mut Summary, t: &crate::flow::forces::FluidTotals, time_s: f64, comm: &Comm) {
+    let mut ts = [time_s];
+    comm.max_in_place(&mut ts);
+    s.set("fluid_forces_time_s", ts[0]);
     s.set("fluid_force_on_grains_n", t.grains());
     s.set("fluid_pressure_force_on_grains_n", t.grains_pressure);
     s.set("fluid_drag_on_grains_n", t.grains_drag);
@@ -859,7 +862,7 @@ pub(crate) fn fluid_force_summary(s: &mut Summary, t: &crate::flow::forces::Flui
 }
 
 /// The grains this rank owns, as the pore assembly takes them.
-fn grain_points(sim: &Simulation) -> Vec<GrainPoint> {
+pub(super) fn grain_points(sim: &Simulation) -> Vec<GrainPoint> {
     let g = &sim.grains;
     (0..g.owned).map(|i| GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] }).collect()
 }

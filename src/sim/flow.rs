@@ -121,11 +121,8 @@ impl FlowStage {
     pub fn new(sim: &Simulation, io: &mut RunIo, comm: &Comm) -> Result<Self, SimError> {
         let ps = sim.case.pores.clone().expect("a flow model needs [pores] (validated)");
         let f = sim.case.flow.clone().expect("a flow stage has [flow]");
+        let pores = sim.build_pore_state(&ps, comm)?;
         let g = &sim.grains;
-        let owned: Vec<crate::pore::cells::GrainPoint> =
-            (0..g.owned).map(|i| crate::pore::cells::GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] }).collect();
-        let slabs = sim.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(sim.case.dem.slab_axis.index()));
-        let pores = super::with_halo_hint(&ps, |ps| PoreState::build(&owned, &sim.walls.position, &slabs, ps, comm))?;
         io.file.write_pores(&pores.assembly, ps.write_mesh, comm)?;
         let net = FlowNetwork::new(&pores.assembly, comm);
         let model = match f.model {

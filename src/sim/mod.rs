@@ -821,10 +821,7 @@ impl Simulation {
         if self.case.forces.is_some_and(|f| f.fluid) {
             let t = Instant::now();
             let totals = Self::saturated_fluid_forces(&state, &sol, comm)?;
-            coupled::fluid_force_summary(s, &totals);
-            let mut ts = [t.elapsed().as_secs_f64()];
-            comm.max_in_place(&mut ts);
-            s.set("fluid_forces_time_s", ts[0]);
+            coupled::fluid_force_summary(s, &totals, t.elapsed().as_secs_f64(), comm);
             if let Some(k) = &sol.permeability {
                 // Everything but the two reservoirs' push on their open area carries the pressure
                 // drop times the section (docs/method.md §12.3).
@@ -887,9 +884,7 @@ impl Simulation {
 
     /// [`Self::build_pores`] with the rank's points, cells and units kept (collective).
     pub fn build_pore_state(&self, ps: &crate::case::PoresSection, comm: &Comm) -> Result<crate::pore::PoreState, SimError> {
-        let g = &self.grains;
-        let owned: Vec<crate::pore::cells::GrainPoint> =
-            (0..g.owned).map(|i| crate::pore::cells::GrainPoint { id: g.id[i], pos: [g.pos[i].x, g.pos[i].y, g.pos[i].z], radius: g.radius[i] }).collect();
+        let owned = coupled::grain_points(self);
         let slabs = self.pipeline.slabs.clone().unwrap_or_else(|| crate::par::slab::Slabs::single(self.case.dem.slab_axis.index()));
         with_halo_hint(ps, |ps| crate::pore::PoreState::build(&owned, &self.walls.position, &slabs, ps, comm))
     }
