@@ -137,17 +137,30 @@ fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
 }
 
 #[test]
-fn a_grain_thrown_by_the_pressures_is_a_clear_error_not_a_grain_out_of_the_box() {
-    // This bed rebuilds its triangulation at nearly every interval; the remap's misplaced unit
-    // volumes make squeezes the grains did not, and within a few intervals the pressures throw a
-    // grain (docs/method.md §12.6). The run stops there, naming the grain and the cause.
+fn a_bed_that_rebuilds_keeps_its_grains_and_a_thrown_grain_is_a_clear_error() {
+    // This bed rebuilds its triangulation at nearly every interval. With the remap that keeps void
+    // and water per region of changed cells (docs/method.md §10.4) no rebuild makes a squeeze the
+    // grains did not, and at 1 MPa no grain moves a radius in an interval over 1 ms; before it, a
+    // grain was thrown at the 8th interval.
     let dir = tempfile::tempdir().unwrap();
     let case = forces_bed(dir.path(), 1e-3);
     let out = dir.path().join("out");
-    let (ok, _, err) = common::run_bin(&[case.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    coupled_bed::run(&case, &out);
+    let s = coupled_bed::summary(&out);
+    coupled_bed::check_balances(&s);
+    let moved = s["fluid_displacement_ratio_max"].as_f64().unwrap();
+    println!("1 MPa: {} rebuilds, largest displacement {moved:.3e} radii per interval", s["retriangulations"]);
+    assert!(s["retriangulations"].as_u64().unwrap() > 5);
+    assert!(moved < 1.0, "{moved}");
+    // The paper's 10 kPa beads: the suction closes throats, squeezed units answer one interval
+    // late with 1e6 Pa, and a grain is thrown, or pushed through a wall (§12.6). The run stops
+    // there, naming the grain and the cause.
+    let soft = dir.path().join("soft.toml");
+    std::fs::write(&soft, std::fs::read_to_string(&case).unwrap().replace("young_modulus = 1e6", "young_modulus = 10e3")).unwrap();
+    let (ok, _, err) = common::run_bin(&[soft.to_str().unwrap(), "--out", dir.path().join("soft").to_str().unwrap()]);
     println!("{}", err.lines().last().unwrap_or(""));
     assert!(!ok);
-    assert!(err.contains("radii in one coupling interval") && err.contains("remap"), "{err}");
+    assert!(err.contains("pore pressures") && err.contains("§12.6"), "{err}");
 }
 
 /// One grain in free space under an external force F with the drag coefficient c, stepped with

@@ -315,6 +315,17 @@ impl DynamicFlow {
         (fixed.iter().map(|&x| x != 0.0).collect(), cl.floating_units)
     }
 
+    /// Per local unit, whether it is saturated water held in a cluster that touches neither a
+    /// reservoir nor an interface unit, in the state at the start of a step (its pressure is the one
+    /// it was left with: the flow cannot move its water; collective).
+    pub fn held_units(&self, comm: &Comm) -> Vec<bool> {
+        let k = self.conductances();
+        let sliver = vec![false; self.tp.net.units.len()];
+        let (fixed, _) = self.fixed_units(&k, &sliver, comm);
+        let st = &self.tp.state;
+        fixed.iter().enumerate().map(|(i, &f)| f && self.tp.role[i] == Role::Free && st.phase[i] == UnitPhase::Saturated).collect()
+    }
+
     /// The fill debt of owned unit `i` [m^3] ([`Self::fill_debt`]).
     fn debt(&self, i: usize) -> f64 {
         self.fill_debt.get(i).copied().unwrap_or(0.0)
@@ -949,13 +960,13 @@ impl DynamicFlow {
         (w, out)
     }
 
-    /// Air entry after a step (docs/method.md §9.5): every owned saturated free unit next to an
-    /// invader (an interface unit below its threshold saturation, or a drained unit) whose capillary
-    /// pressure p_air - p exceeds the throat's entry pressure, or touching the air reservoir with a
-    /// capillary pressure above its threshold pressure, gets an interface at s = 1 (its water stays;
-    /// its pressure is then set from its curve). Decided on the pressures `p` of the step and the
-    /// phases before the invasion, so one layer per step. Returns the owned units invaded.
-    fn invade(&mut self, p: &[f64], _comm: &Comm) -> u64 {
+    /// Per owned unit, the capillary pressure p_air - p \[Pa\] above which air enters it
+    /// (docs/method.md §9.5): for a saturated free unit next to an invader (an interface unit below
+    /// its threshold saturation, or a drained unit), the lowest entry pressure of the throats to
+    /// them (raised by `entry_margin`), for one touching the air reservoir its threshold pressure,
+    /// each at least pc(1) of its own curve; infinite for any other unit. Its menisci hold the
+    /// water's suction up to there.
+    pub fn air_entry_thresholds(&self) -> Vec<f64> {
         let net = &self.tp.net;
         let n = net.n_owned();
         let st = &self.tp.state;
@@ -969,23 +980,42 @@ impl DynamicFlow {
         // The lowest capillary pressure at which unit j holds air, pc_j(1) of its curve: air that
         // passes a throat at a lower pc finds the unit's meniscus unstable (its curve calls it
         // full), and the unit would fill again at once and be invaded again the next step.
-        let holds_air: Vec<f64> = (0..n).map(|j| self.law(j).map_or(f64::INFINITY, |l| l.pc(1.0))).collect();
-        let mut hit = vec![false; n];
+        let holds_air = |j: usize| self.law(j).map_or(f64::INFINITY, |l| l.pc(1.0));
+        let mut thr = vec![f64::INFINITY; n];
         for j in 0..n {
             if candidate(j) && self.tp.air_wall[j] {
                 let pthr = self.law(j).map_or(f64::INFINITY, |l| l.p_thr);
-                if self.tp.p_air - p[j] > (pthr * (1.0 + margin)).max(holds_air[j]) {
-                    hit[j] = true;
-                }
+                thr[j] = (pthr * (1.0 + margin)).max(holds_air(j));
             }
         }
         for (t, e) in net.throats.iter().zip(&net.ends) {
             for (i, j) in [(e[0], e[1]), (e[1], e[0])] {
-                if candidate(j) && invader(i) && self.tp.p_air - p[j] > (t.entry_pressure * (1.0 + margin)).max(holds_air[j]) {
-                    hit[j] = true;
+                if candidate(j) && invader(i) {
+                    thr[j] = thr[j].min((t.entry_pressure * (1.0 + margin)).max(holds_air(j)));
                 }
-                if self.settings.invade_neighbours_of_drained && candidate(j) && st.phase[i] == UnitPhase::Drained {
-                    hit[j] = true;
+            }
+        }
+        thr
+    }
+
+    /// Air entry after a step (docs/method.md §9.5): every owned saturated free unit next to an
+    /// invader (an interface unit below its threshold saturation, or a drained unit) whose capillary
+    /// pressure p_air - p exceeds the throat's entry pressure, or touching the air reservoir with a
+    /// capillary pressure above its threshold pressure, gets an interface at s = 1 (its water stays;
+    /// its pressure is then set from its curve). Decided on the pressures `p` of the step and the
+    /// phases before the invasion, so one layer per step. Returns the owned units invaded.
+    fn invade(&mut self, p: &[f64], _comm: &Comm) -> u64 {
+        let n = self.tp.net.n_owned();
+        let thr = self.air_entry_thresholds();
+        let mut hit: Vec<bool> = (0..n).map(|j| self.tp.p_air - p[j] > thr[j]).collect();
+        if self.settings.invade_neighbours_of_drained {
+            let st = &self.tp.state;
+            let candidate = |j: usize| j < n && self.tp.role[j] == Role::Free && st.phase[j] == UnitPhase::Saturated;
+            for e in &self.tp.net.ends {
+                for (i, j) in [(e[0], e[1]), (e[1], e[0])] {
+                    if candidate(j) && st.phase[i] == UnitPhase::Drained {
+                        hit[j] = true;
+                    }
                 }
             }
         }

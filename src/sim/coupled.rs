@@ -132,6 +132,9 @@ pub struct CoupledStage {
     fluid_stiffness_max: [f64; 3],
     /// Largest displacement of a grain over one interval, in its radii, with fluid forces [-].
     fluid_displacement_max: f64,
+    /// The most cells whose unit's pressure the menisci bound held in one interval, and the largest
+    /// pressure it took off \[Pa\] (§12.5).
+    fluid_capped_max: (u64, f64),
 }
 
 impl CoupledStage {
@@ -166,6 +169,7 @@ impl CoupledStage {
             fluid_force_s: 0.0,
             fluid_stiffness_max: [0.0; 3],
             fluid_displacement_max: 0.0,
+            fluid_capped_max: (0, 0.0),
         };
         if let Some(r) = &sim.restarted {
             let b = r.flow.as_ref().ok_or_else(|| setup(format!("checkpoint {} holds no flow state", r.checkpoint.display())))?;
@@ -283,10 +287,37 @@ impl CoupledStage {
                 cond[i] += k;
             }
         }
-        let unit = |u: u64| {
+        // A saturated unit next to air holds its water's pressure by menisci in its throats: no
+        // more suction than the capillary pressure at which air enters it (the flow invades it
+        // there, §9.5), no more pressure than the air's (water pushed past p_air bulges into the
+        // air next to it). The flow's water pressure in a squeezed unit cut off by air has no such
+        // bound (its throats to the drained units carry nothing, §9.4), so the grains feel it
+        // within these bounds (§12.5).
+        let thr = flow.dynamic().air_entry_thresholds();
+        let held = flow.dynamic().held_units(comm);
+        let mut capped = (0u64, 0.0f64);
+        let mut unit = |u: u64| {
             let i = tp.net.local(u).expect("an owned unit is in the network");
             let (phase, s) = (tp.state.phase[i], tp.state.saturation[i]);
-            let p = forces::unit_pressure(phase, s, tp.state.pressure[i], tp.p_air);
+            let mut p = forces::unit_pressure(phase, s, tp.state.pressure[i], tp.p_air);
+            // Water held in a saturated cluster that touches neither a reservoir nor an interface
+            // (its throats closed, or towards drained units) is water the flow cannot move; its
+            // pressure is the one it was left with, which the menisci bound at the unit's own
+            // threshold pressure.
+            let bound = if thr[i].is_finite() {
+                Some(thr[i])
+            } else if held[i] {
+                tp.law[i].as_ref().map(|l| l.p_thr)
+            } else {
+                None
+            };
+            if let (UnitPhase::Saturated, Role::Free, Some(b)) = (phase, tp.role[i], bound) {
+                let bounded = p.clamp(tp.p_air - b, tp.p_air);
+                if bounded != p {
+                    capped = (capped.0 + 1, capped.1.max((bounded - p).abs()));
+                    p = bounded;
+                }
+            }
             match tp.role[i] {
                 Role::Closed => (tp.p_air, 0.0, 0.0),
                 // A reservoir holds its pressure whatever the grains do.
@@ -307,6 +338,12 @@ impl CoupledStage {
             flow.pores.assembly.ids,
         )
         .map_err(setup)?;
+        // A unit of several cells is counted once per cell here: the count is of cells.
+        let mut c = [capped.0];
+        comm.sum_u64_in_place(&mut c);
+        let mut e = [capped.1];
+        comm.max_in_place(&mut e);
+        self.fluid_capped_max = (self.fluid_capped_max.0.max(c[0]), self.fluid_capped_max.1.max(e[0]));
         self.fluid_totals = Some(forces::FluidTotals::of(&ff, comm));
         let totals = coupling::sum_at_owners(&ff.grains, &|id| owned.contains_key(&id), comm).map_err(setup)?;
         let g = &sim.grains;
@@ -396,6 +433,25 @@ impl CoupledStage {
                     }
                 }
             }
+            // A grain pushed through a wall, by less than a radius in the interval, leaves the
+            // pore geometry's box: the same cause, said as such (not as the cells' cross-check).
+            let walls = &sim.walls;
+            let mut out = u64::MAX;
+            for i in 0..g.owned {
+                let x = [g.pos[i].x, g.pos[i].y, g.pos[i].z];
+                let beyond = (0..6).any(|k| walls.is_active(k) && if k % 2 == 0 { x[k / 2] < walls.position.0[k] } else { x[k / 2] > walls.position.0[k] });
+                if beyond {
+                    out = out.min(g.id[i]);
+                }
+            }
+            let out = comm.min_u64(out);
+            if out != u64::MAX {
+                return Err(setup(format!(
+                    "fluid forces: the pore pressures pushed grain {out} through a wall in one coupling interval; \
+                     the pressures lag the grains by one interval (docs/method.md §12.6: such beds need the pressure solved with the grains' motion, \
+                     not built; stiffer beads or a shorter DEM step go further)"
+                )));
+            }
             let mut all = [worst[0]];
             comm.max_in_place(&mut all);
             self.fluid_displacement_max = self.fluid_displacement_max.max(all[0]);
@@ -405,8 +461,9 @@ impl CoupledStage {
                 let id = id[0] as u64;
                 return Err(setup(format!(
                     "fluid forces: grain {id} moved {:.2} radii in one coupling interval (at most {THROWN}); the pore pressures threw it. \
-                     Where a rebuild's remap misplaces a unit's volume, the flow answers with a squeeze the grains did not make, and they feel it \
-                     (docs/method.md §12.6: fluid forces in a bed that rebuilds its triangulation need a conservative remap of the cells, not built yet)",
+                     The pressures lag the grains by one interval: a squeezed unit whose throats have nearly closed answers with 1e6 Pa and more, \
+                     and a grain whose drag estimate fell with those throats feels that squeeze without its drag \
+                     (docs/method.md §12.6: such beds need the pressure solved with the grains' motion, not built; stiffer beads or a shorter DEM step go further)",
                     all[0]
                 )));
             }
@@ -621,6 +678,10 @@ impl CoupledStage {
         self.remap.new_unmatched += rep.new_unmatched;
         self.remap.pooled_water += rep.pooled_water;
         self.remap.pooled_from_wall_cells += rep.pooled_from_wall_cells;
+        self.remap.regions += rep.regions;
+        self.remap.largest_region_cells = self.remap.largest_region_cells.max(rep.largest_region_cells);
+        self.remap.new_only_region_cells += rep.new_only_region_cells;
+        self.remap.region_void_change_max = self.remap.region_void_change_max.max(rep.region_void_change_max);
     }
 
     /// The current state moved onto a new triangulation of the grains where they are: a rebuild
@@ -720,6 +781,10 @@ impl CoupledStage {
             ("coupled_remap_new_unmatched".into(), r.new_unmatched as f64),
             ("coupled_remap_pooled_water".into(), r.pooled_water),
             ("coupled_remap_pooled_from_wall_cells".into(), r.pooled_from_wall_cells),
+            ("coupled_remap_regions".into(), r.regions as f64),
+            ("coupled_remap_largest_region_cells".into(), r.largest_region_cells as f64),
+            ("coupled_remap_new_only_region_cells".into(), r.new_only_region_cells as f64),
+            ("coupled_remap_region_void_change_max".into(), r.region_void_change_max),
             ("coupled_grain_balance_max".into(), self.grain_balance_max),
             ("coupled_overlap_excess_max".into(), self.overlap_excess_max),
             ("coupled_bed_height_initial".into(), growth.bed_height_initial),
@@ -742,6 +807,10 @@ impl CoupledStage {
             new_unmatched: sc("coupled_remap_new_unmatched")? as u64,
             pooled_water: sc("coupled_remap_pooled_water")?,
             pooled_from_wall_cells: sc("coupled_remap_pooled_from_wall_cells")?,
+            regions: sc("coupled_remap_regions")? as u64,
+            largest_region_cells: sc("coupled_remap_largest_region_cells")? as u64,
+            new_only_region_cells: sc("coupled_remap_new_only_region_cells")? as u64,
+            region_void_change_max: sc("coupled_remap_region_void_change_max")?,
         };
         self.grain_balance_max = sc("coupled_grain_balance_max")?;
         self.overlap_excess_max = sc("coupled_overlap_excess_max")?;
@@ -814,6 +883,8 @@ impl CoupledStage {
             s.set("fluid_stiffness_interval_ratio_max", self.fluid_stiffness_max[1]);
             s.set("fluid_drag_interval_ratio_max", self.fluid_stiffness_max[2]);
             s.set("fluid_displacement_ratio_max", self.fluid_displacement_max);
+            s.set("fluid_pressure_held_cells_max", self.fluid_capped_max.0 as f64);
+            s.set("fluid_pressure_held_excess_max_pa", self.fluid_capped_max.1);
         }
     }
 }
@@ -872,7 +943,8 @@ struct Remapped {
     pores: PoreState,
     /// The flow network of the new units, with their true volumes.
     true_net: FlowNetwork,
-    /// The old void volume moved onto each local new unit (owned, then halo) [m^3].
+    /// The start volume of each local new unit (owned, then halo): the old void moved onto it, or a
+    /// saturated unit's water (see [`remap_onto_new`]) [m^3].
     v0: Vec<f64>,
     /// The state on the new units, on the volumes `v0` (owned units; the halo is refreshed by the
     /// caller).
@@ -893,12 +965,12 @@ struct Remapped {
 fn remap_onto_new(sim: &Simulation, flow: &FlowStage, pts: &[GrainPoint], cell_unit: &[usize], cell_sink: &[f64], comm: &Comm) -> Result<Remapped, SimError> {
     let d = flow.dynamic();
     let (net, st) = (&d.tp.net, &d.tp.state);
-    // The old cells' loads: each unit's water split over its cells by their void, counted as
-    // max(V_void, 0) for water and start volume alike. A sliver cell keeps its V_void <= 0 in the
-    // unit's volume, but as a load it would break 0 <= water <= volume: mixed through the grains
-    // with the loads of cells of other saturations, a negative volume with less water leaves more
-    // water than volume, which a saturated new unit truncated and a unit with no start volume lost
-    // (0.3 % of the water per rebuild of scene #3, before).
+    // The old cells' loads. The start volume is each cell's void, signed: a sliver cell keeps its
+    // V_void <= 0 in its unit's volume (§4.3), and a kept cell must carry the same void it had, or
+    // the flow sees a squeeze of |V_void| at every rebuild that no grain made. The water is the
+    // unit's split over its cells by max(V_void, 0): no cell carries water it cannot hold, and
+    // none carries negative water (a new unit of slivers only is closed, and truncating a negative
+    // water there would create water at every rebuild: ten times the initial water over run #4).
     let cells: Vec<(&CellRec, u64)> = flow.pores.cells_of_owned_units().collect();
     let mut unit_void = vec![0.0; net.n_owned()];
     for (k, (c, _)) in cells.iter().enumerate() {
@@ -917,12 +989,13 @@ fn remap_onto_new(sim: &Simulation, flow: &FlowStage, pts: &[GrainPoint], cell_u
             let share = if unit_void[i] > 0.0 { void / unit_void[i] } else { 0.0 };
             let mut l = [0.0; LOAD_LEN];
             l[load::WATER] = st.water[i] * share;
-            l[load::VOLUME] = void;
+            l[load::VOLUME] = c.void_volume;
             l[load::SINK] = cell_sink[k];
-            l[load::PRESSURE_VOLUME] = st.pressure[i] * c.void_volume.max(0.0);
+            l[load::PRESSURE_VOLUME] = st.pressure[i] * void;
             l[load::INTERFACE] = (st.phase[i] == UnitPhase::Interface) as u8 as f64;
             l[load::DRAINED] = (st.phase[i] == UnitPhase::Drained) as u8 as f64;
             l[load::ALL] = 1.0;
+            l[load::CAPACITY] = void;
             OldCell { key: c.key, radius: c.radius, omega: c.omega, load: l }
         })
         .collect();
@@ -945,7 +1018,6 @@ fn remap_onto_new(sim: &Simulation, flow: &FlowStage, pts: &[GrainPoint], cell_u
     }
     let nl = true_net.units.len();
     let mut v0: Vec<f64> = (0..nl).map(|i| if i < n_own { ul[i][load::VOLUME] } else { 0.0 }).collect();
-    true_net.refresh_halo(&mut v0, 1, comm);
     let s_min = d.settings.residual_saturation;
     let mut state = UnitState { pressure: vec![0.0; nl], saturation: vec![0.0; nl], water: vec![0.0; nl], phase: vec![UnitPhase::Saturated; nl] };
     for i in 0..n_own {
@@ -964,14 +1036,26 @@ fn remap_onto_new(sim: &Simulation, flow: &FlowStage, pts: &[GrainPoint], cell_u
         } else {
             UnitPhase::Interface
         };
+        // A saturated unit starts full of the water it got: its start volume is that water, and
+        // the difference from its cells' start void (where sliver cells changed units, or the
+        // region's water estimate) enters the interval's deformation, so the flow moves it instead
+        // of a truncation removing or creating it. So does a unit given more water than void.
+        let phase = if v > 0.0 && w > v { UnitPhase::Saturated } else { phase };
+        let mut v = v;
         if phase == UnitPhase::Saturated && v > 0.0 {
-            w = v;
+            if w > 0.0 {
+                v = w;
+                v0[i] = w;
+            } else {
+                w = v;
+            }
         }
         state.water[i] = w;
         state.saturation[i] = if v > 0.0 { w / v } else { 0.0 };
         state.phase[i] = phase;
-        state.pressure[i] = if v > 0.0 { l[load::PRESSURE_VOLUME] / v } else { 0.0 };
+        state.pressure[i] = if l[load::CAPACITY] > 0.0 { l[load::PRESSURE_VOLUME] / l[load::CAPACITY] } else { 0.0 };
     }
+    true_net.refresh_halo(&mut v0, 1, comm);
     // The remap's own round-off, booked by the caller so that the balance stays exact.
     let mut w_after = [ExactSum::new()];
     for &w in &state.water[..n_own] {

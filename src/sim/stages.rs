@@ -297,6 +297,21 @@ impl ProgressStage {
     }
 }
 
+/// The first time of the schedule dt, 2 dt, ... \[s\] after `time` (summed as the running
+/// schedule sums it, so that a run restarted at `time` keeps the straight run's schedule: a
+/// restart's own time plus dt would shift every later checkpoint).
+fn first_after(dt: f64, time: f64) -> f64 {
+    let mut next = dt;
+    while next <= time {
+        let n = next + dt;
+        if !(n > next) {
+            return f64::INFINITY;
+        }
+        next = n;
+    }
+    next
+}
+
 /// The checkpoint stage: when checkpoints are due, by steps and simulated time (the same decision
 /// on every rank) or by rank 0's wall clock at a time-series row (shared through a reduction).
 pub struct CheckpointStage {
@@ -316,7 +331,7 @@ impl CheckpointStage {
             every_steps: c.every_steps,
             sim_interval: c.sim_interval,
             wall_interval_s: c.wall_interval_s,
-            next_time: c.sim_interval.map_or(f64::INFINITY, |dt| sim.time + dt),
+            next_time: c.sim_interval.map_or(f64::INFINITY, |dt| first_after(dt, sim.time)),
             last_wall: Instant::now(),
             last_step: sim.step,
         }
@@ -437,5 +452,26 @@ impl ConservationMonitor {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_after;
+
+    #[test]
+    fn a_restart_keeps_the_checkpoint_schedule() {
+        // The straight run's schedule, summed step by step.
+        let dt = 0.0005;
+        let mut t = dt;
+        let mut grid = Vec::new();
+        while t < 0.003 {
+            grid.push(t);
+            t += dt;
+        }
+        // Restarted between two, at one and at the start: the next of the grid.
+        assert_eq!(first_after(dt, 0.0012462), grid[2]);
+        assert_eq!(first_after(dt, grid[3]), grid[4]);
+        assert_eq!(first_after(dt, 0.0), dt);
     }
 }

@@ -15,6 +15,7 @@
 //! density), so the water it takes in a step is its volume increase 4/3 pi (R1^3 - R0^3) [m^3].
 
 pub mod coupling;
+pub mod regions;
 pub mod timescales;
 
 use crate::par::ExactSum;
