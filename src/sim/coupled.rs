@@ -807,10 +807,11 @@ impl CoupledStage {
             new_unmatched: sc("coupled_remap_new_unmatched")? as u64,
             pooled_water: sc("coupled_remap_pooled_water")?,
             pooled_from_wall_cells: sc("coupled_remap_pooled_from_wall_cells")?,
-            regions: sc("coupled_remap_regions")? as u64,
-            largest_region_cells: sc("coupled_remap_largest_region_cells")? as u64,
-            new_only_region_cells: sc("coupled_remap_new_only_region_cells")? as u64,
-            region_void_change_max: sc("coupled_remap_region_void_change_max")?,
+            // Checkpoints before the regions (commit 1548e45) lack their figures: zero.
+            regions: b.scalar("coupled_remap_regions").unwrap_or(0.0) as u64,
+            largest_region_cells: b.scalar("coupled_remap_largest_region_cells").unwrap_or(0.0) as u64,
+            new_only_region_cells: b.scalar("coupled_remap_new_only_region_cells").unwrap_or(0.0) as u64,
+            region_void_change_max: b.scalar("coupled_remap_region_void_change_max").unwrap_or(0.0),
         };
         self.grain_balance_max = sc("coupled_grain_balance_max")?;
         self.overlap_excess_max = sc("coupled_overlap_excess_max")?;
