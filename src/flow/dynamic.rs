@@ -318,10 +318,10 @@ impl DynamicFlow {
     /// Per local unit, whether it is saturated water held in a cluster that touches neither a
     /// reservoir nor an interface unit, in the state at the start of a step (its pressure is the one
     /// it was left with: the flow cannot move its water; collective).
-    pub fn held_units(&self, comm: &Comm) -> Vec<bool> {
-        let k = self.conductances();
+    /// `k`: the throats' conductances of [`Self::conductances`].
+    pub fn held_units(&self, k: &[f64], comm: &Comm) -> Vec<bool> {
         let sliver = vec![false; self.tp.net.units.len()];
-        let (fixed, _) = self.fixed_units(&k, &sliver, comm);
+        let (fixed, _) = self.fixed_units(k, &sliver, comm);
         let st = &self.tp.state;
         fixed.iter().enumerate().map(|(i, &f)| f && self.tp.role[i] == Role::Free && st.phase[i] == UnitPhase::Saturated).collect()
     }
@@ -960,6 +960,11 @@ impl DynamicFlow {
         (w, out)
     }
 
+    /// Whether local unit `j` is one that air can enter: owned (`j < n_owned`), free and saturated.
+    fn invadable(&self, j: usize, n_owned: usize) -> bool {
+        j < n_owned && self.tp.role[j] == Role::Free && self.tp.state.phase[j] == UnitPhase::Saturated
+    }
+
     /// Per owned unit, the capillary pressure p_air - p \[Pa\] above which air enters it
     /// (docs/method.md §9.5): for a saturated free unit next to an invader (an interface unit below
     /// its threshold saturation, or a drained unit), the lowest entry pressure of the throats to
@@ -975,7 +980,7 @@ impl DynamicFlow {
             UnitPhase::Interface => self.law(i).is_some_and(|l| st.saturation[i] < l.s_thr),
             UnitPhase::Saturated => false,
         };
-        let candidate = |j: usize| j < n && self.tp.role[j] == Role::Free && st.phase[j] == UnitPhase::Saturated;
+        let candidate = |j: usize| self.invadable(j, n);
         let margin = self.settings.entry_margin;
         // The lowest capillary pressure at which unit j holds air, pc_j(1) of its curve: air that
         // passes a throat at a lower pc finds the unit's meniscus unstable (its curve calls it
@@ -1009,11 +1014,9 @@ impl DynamicFlow {
         let thr = self.air_entry_thresholds();
         let mut hit: Vec<bool> = (0..n).map(|j| self.tp.p_air - p[j] > thr[j]).collect();
         if self.settings.invade_neighbours_of_drained {
-            let st = &self.tp.state;
-            let candidate = |j: usize| j < n && self.tp.role[j] == Role::Free && st.phase[j] == UnitPhase::Saturated;
             for e in &self.tp.net.ends {
                 for (i, j) in [(e[0], e[1]), (e[1], e[0])] {
-                    if candidate(j) && st.phase[i] == UnitPhase::Drained {
+                    if self.invadable(j, n) && self.tp.state.phase[i] == UnitPhase::Drained {
                         hit[j] = true;
                     }
                 }

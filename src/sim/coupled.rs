@@ -281,8 +281,9 @@ impl CoupledStage {
         // The state's, not the saturated throats': a small unit held to its cluster by one thin
         // throat, its others towards drained units, answers a squeeze with 1e7 Pa where the
         // saturated conductances promise 1e2 (measured on scene #4's bed).
+        let throat_k = flow.dynamic().conductances();
         let mut cond = vec![0.0; tp.net.units.len()];
-        for (k, e) in flow.dynamic().conductances().into_iter().zip(&tp.net.ends) {
+        for (&k, e) in throat_k.iter().zip(&tp.net.ends) {
             for &i in e {
                 cond[i] += k;
             }
@@ -294,7 +295,7 @@ impl CoupledStage {
         // bound (its throats to the drained units carry nothing, §9.4), so the grains feel it
         // within these bounds (§12.5).
         let thr = flow.dynamic().air_entry_thresholds();
-        let held = flow.dynamic().held_units(comm);
+        let held = flow.dynamic().held_units(&throat_k, comm);
         let mut capped = (0u64, 0.0f64);
         let mut unit = |u: u64| {
             let i = tp.net.local(u).expect("an owned unit is in the network");

@@ -297,11 +297,11 @@ impl ProgressStage {
     }
 }
 
-/// The first time of the schedule dt, 2 dt, ... \[s\] after `time` (summed as the running
-/// schedule sums it, so that a run restarted at `time` keeps the straight run's schedule: a
+/// The first time of the schedule next, next + dt, next + 2 dt, ... \[s\] after `time`, summed
+/// step by step; infinite once dt is below the round-off of the sum. The run's schedule starts at
+/// dt and advances by this, so a run restarted at `time` keeps the straight run's schedule (a
 /// restart's own time plus dt would shift every later checkpoint).
-fn first_after(dt: f64, time: f64) -> f64 {
-    let mut next = dt;
+fn first_after(mut next: f64, dt: f64, time: f64) -> f64 {
     while next <= time {
         let n = next + dt;
         if !(n > next) {
@@ -331,7 +331,7 @@ impl CheckpointStage {
             every_steps: c.every_steps,
             sim_interval: c.sim_interval,
             wall_interval_s: c.wall_interval_s,
-            next_time: c.sim_interval.map_or(f64::INFINITY, |dt| first_after(dt, sim.time)),
+            next_time: c.sim_interval.map_or(f64::INFINITY, |dt| first_after(dt, dt, sim.time)),
             last_wall: Instant::now(),
             last_step: sim.step,
         }
@@ -387,11 +387,8 @@ impl CheckpointStage {
             self.last_wall = Instant::now();
             if let Some(dt) = self.sim_interval {
                 // The case refuses intervals shorter than the time step, so this adds dt once or
-                // twice; an interval below the round-off of `next_time` would never advance it.
-                while self.next_time <= time {
-                    let next = self.next_time + dt;
-                    self.next_time = if next > self.next_time { next } else { f64::INFINITY };
-                }
+                // twice.
+                self.next_time = first_after(self.next_time, dt, time);
             }
         }
         (due, scheduled)
@@ -470,8 +467,8 @@ mod tests {
             t += dt;
         }
         // Restarted between two, at one and at the start: the next of the grid.
-        assert_eq!(first_after(dt, 0.0012462), grid[2]);
-        assert_eq!(first_after(dt, grid[3]), grid[4]);
-        assert_eq!(first_after(dt, 0.0), dt);
+        assert_eq!(first_after(dt, dt, 0.0012462), grid[2]);
+        assert_eq!(first_after(dt, dt, grid[3]), grid[4]);
+        assert_eq!(first_after(dt, dt, 0.0), dt);
     }
 }
