@@ -10,7 +10,9 @@
 #     "none" makes the bed only).
 #     Environment: RANKS (default 1) ranks per scene, BIN (default the release build) the binary,
 #     CASE_DIR (default cases/table1) where the case files are (jobs/stress.sh: cases/stress);
-#     PLOT (default 1; 0 = none) whether `swell-hpc plot` draws the scenes that ran into OUT/figures.
+#     PLOT (default 1; 0 = none) whether `swell-hpc plot` draws the scenes that ran into OUT/figures,
+#     YOUNG (default: the case files' own, 10e3 Pa) the beads' Young's modulus [Pa] in the dry
+#     packing and in every scene (the packing is then always made in OUT, in equilibrium at it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-out/table1-study}
@@ -27,12 +29,15 @@ if [ -z "${BIN:-}" ]; then
 fi
 echo "machine: $(getconf _NPROCESSORS_ONLN) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs); $(date -u +%F); $GRAINS grains, $RANKS rank(s)"
 
-if [ "$GRAINS" = 3000 ]; then
+# The beads' modulus, if asked for, in the dry packing and in every scene.
+YOUNG_SED=(-e "")
+[ -n "${YOUNG:-}" ] && YOUNG_SED=(-e "s/^young_modulus = [0-9.eE+-]*/young_modulus = $YOUNG/")
+if [ "$GRAINS" = 3000 ] && [ -z "${YOUNG:-}" ]; then
   PACK=$(pwd)/out/dry-packing/packing.txt
   [ -f "$PACK" ] || mpirun -n 1 "$BIN" cases/dry-packing.toml > "$OUT/dry-packing.log" 2>&1
 else
   side=$(python3 -c "print(f'{0.01 * ($GRAINS / 3000) ** (1 / 3):.6g}')")
-  sed -e "s/^count = 3000/count = $GRAINS/" -e "s|^size = .*|size = [$side, $side, $side]|" \
+  sed -e "s/^count = 3000/count = $GRAINS/" -e "s|^size = .*|size = [$side, $side, $side]|" "${YOUNG_SED[@]}" \
       -e "s|^dir = .*|dir = \"$OUT/dry-packing\"|" cases/dry-packing.toml > "$OUT/dry-packing.toml"
   mpirun -n 1 "$BIN" "$OUT/dry-packing.toml" > "$OUT/dry-packing.log" 2>&1
   PACK=$OUT/dry-packing/packing.txt
@@ -47,7 +52,7 @@ AREA=$(python3 -c "print(f'{($GRAINS / 3000) ** (2 / 3):.6g}')")
 for r in $RUNS; do
   case $r in [0-9]*) name=run$r ;; *) name=$r ;; esac
   sed -e "s/^count = 3000/count = $GRAINS/" -e "s|path = \".*packing.txt\"|path = \"$PACK\"|" \
-      -e "s|^dir = .*|dir = \"$OUT/$name\"|" "$CASE_DIR/$name.toml" \
+      -e "s|^dir = .*|dir = \"$OUT/$name\"|" "${YOUNG_SED[@]}" "$CASE_DIR/$name.toml" \
     | python3 -c "
 import re, sys
 f = float(sys.argv[1])

@@ -4,7 +4,8 @@
 //! feels the pressure times its area, outwards; in a saturated permeameter the forces on the
 //! grains and the side walls balance the pressure drop times the section (to round-off), with the
 //! same forces on 1 and 2 ranks (to the solver's tolerance); in a coupled swelling bed the forces
-//! act on the grains and are the same on 1 and 2 ranks.
+//! act on the grains and are the same on 1 and 2 ranks; on scene #4 of Table 1 (400 grains of
+//! 1 MPa) the suction holds the swelling bed lower and denser than the paper's model does.
 
 mod common;
 
@@ -137,7 +138,7 @@ fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
 }
 
 #[test]
-fn a_bed_that_rebuilds_keeps_its_grains_and_a_thrown_grain_is_a_clear_error() {
+fn a_bed_that_rebuilds_keeps_its_grains_and_soft_beads_stop_with_a_clear_error() {
     // This bed rebuilds its triangulation at nearly every interval. With the remap that keeps void
     // and water per region of changed cells (docs/method.md §10.4) no rebuild makes a squeeze the
     // grains did not, and at 1 MPa no grain moves a radius in an interval over 1 ms; before it, a
@@ -152,15 +153,85 @@ fn a_bed_that_rebuilds_keeps_its_grains_and_a_thrown_grain_is_a_clear_error() {
     println!("1 MPa: {} rebuilds, largest displacement {moved:.3e} radii per interval", s["retriangulations"]);
     assert!(s["retriangulations"].as_u64().unwrap() > 5);
     assert!(moved < 1.0, "{moved}");
-    // The paper's 10 kPa beads: the suction closes throats, squeezed units answer one interval
-    // late with 1e6 Pa, and a grain is thrown, or pushed through a wall (§12.6). The run stops
-    // there, naming the grain and the cause.
+    // The paper's 10 kPa beads: the menisci's stiffness, bounded over all the modes of the bed
+    // (§12.5: the block row sums), needs an interval shorter than one DEM step, and the run stops
+    // with the error that says so and names `dem.time_step_safety`. (With the per-grain traces it
+    // ran on until the suction closed throats, squeezed units answered one interval late with 1e6
+    // Pa, and a grain was thrown or pushed through a wall, §12.6: errors of their own.)
     let soft = dir.path().join("soft.toml");
     std::fs::write(&soft, std::fs::read_to_string(&case).unwrap().replace("young_modulus = 1e6", "young_modulus = 10e3")).unwrap();
     let (ok, _, err) = common::run_bin(&[soft.to_str().unwrap(), "--out", dir.path().join("soft").to_str().unwrap()]);
     println!("{}", err.lines().last().unwrap_or(""));
     assert!(!ok);
-    assert!(err.contains("pore pressures") && err.contains("§12.6"), "{err}");
+    assert!(err.contains("fluid forces:") && err.contains("dem.time_step_safety") && err.contains("§12.5"), "{err}");
+    // Its summary.json keeps the forces' run maxima up to the stop: the interval bound it broke.
+    let s = coupled_bed::summary(&dir.path().join("soft"));
+    assert_eq!(s["end"], "error");
+    assert_eq!(s["fluid_forces"], true);
+    assert!(s["fluid_stiffness_interval_ratio_max"].as_f64().unwrap() > 1.0, "{s}");
+}
+
+/// `cases/table1/NAME.toml` on a 400-grain dry packing of the protocol of `cases/dry-packing.toml`,
+/// as `YOUNG=1e6 jobs/table1.sh` makes them (the box scaled to the count, the plate's mass and
+/// load to its section), with beads of 1 MPa in the packing and the scene (a packing made at 10 kPa
+/// would spring apart at 1 MPa), the run ended at `end_time` \[s\].
+fn stiff_scene(dir: &std::path::Path, name: &str, end_time: f64) -> std::path::PathBuf {
+    let pack = dir.join("pack");
+    if !pack.join("packing.txt").exists() {
+        let side = 0.01 * (400.0f64 / 3000.0).cbrt();
+        let text = std::fs::read_to_string(common::root().join("cases/dry-packing.toml")).unwrap();
+        let text = text
+            .replace("count = 3000", "count = 400")
+            .replace("young_modulus = 10e3", "young_modulus = 1e6")
+            .replace("size = [0.01, 0.01, 0.01]", &format!("size = [{side}, {side}, {side}]"))
+            .replace("dir = \"out/dry-packing\"", &format!("dir = \"{}\"", pack.display()));
+        let case = dir.join("pack.toml");
+        std::fs::write(&case, text).unwrap();
+        let (ok, _, err) = common::run_bin(&[case.to_str().unwrap()]);
+        assert!(ok, "{err}");
+    }
+    let f = (400.0f64 / 3000.0).powf(2.0 / 3.0);
+    let text = std::fs::read_to_string(common::root().join(format!("cases/table1/{name}.toml"))).unwrap();
+    let edits = [
+        ("count = 3000", "count = 400".to_string()),
+        ("young_modulus = 10e3", "young_modulus = 1e6".to_string()),
+        ("end_time = 20.0", format!("end_time = {end_time:e}")),
+        ("../../out/dry-packing/packing.txt", pack.join("packing.txt").display().to_string()),
+        ("mass = 2e-5, load = 3.875e-4", format!("mass = {:e}, load = {:e}", 2e-5 * f, 3.875e-4 * f)),
+    ];
+    let text = edits.iter().fold(text, |t, (from, to)| {
+        assert!(t.contains(from), "cases/table1/{name}.toml has no `{from}`");
+        t.replace(from, to)
+    });
+    let case = dir.join(format!("{name}.toml"));
+    std::fs::write(&case, text).unwrap();
+    case
+}
+
+#[test]
+fn the_suction_pulls_scene_4_together() {
+    // Scene #4 of Table 1 on 400 grains of 1 MPa (docs/results.md, the comparison with and
+    // without the forces): over its first 2 ms, with the forces on, the suction of the pore
+    // water (2500 Pa) holds the swelling bed lower and denser than the paper's model does, at the
+    // same absorbed water (0.16 g/g). Over the whole scene the bed stands 0.3-2.9 % lower while it
+    // is wet (up to 0.3 g/g), and up to 1.1 % higher once it has drained.
+    let dir = tempfile::tempdir().unwrap();
+    let mut figures = Vec::new();
+    for name in ["run4", "run4-forces"] {
+        let case = stiff_scene(dir.path(), name, 2e-3);
+        let out = dir.path().join(name);
+        coupled_bed::run(&case, &out);
+        let s = coupled_bed::summary(&out);
+        coupled_bed::check_balances(&s);
+        assert_eq!(s["fluid_forces"], name.ends_with("forces"));
+        let get = |k: &str| s[k].as_f64().unwrap();
+        figures.push([get("final_absorption_ratio"), get("bed_height_final_m"), get("porosity_final")]);
+    }
+    let [[q0, h0, n0], [q, h, n]] = [figures[0], figures[1]];
+    println!("scene #4 at 1 MPa, 2 ms, without / with the forces: absorption {q0:.4} / {q:.4} g/g, bed {h0:.4e} / {h:.4e} m ({:+.2} %), porosity {n0:.4} / {n:.4}", 100.0 * (h - h0) / h0);
+    assert!((q - q0).abs() < 0.02 * q0, "absorption {q} against {q0}");
+    assert!(h < 0.99 * h0, "bed with the forces {h} m, without {h0} m");
+    assert!(n < n0 - 0.005, "porosity with the forces {n}, without {n0}");
 }
 
 /// One grain in free space under an external force F with the drag coefficient c, stepped with

@@ -100,9 +100,13 @@ pub type CellLoad<'a> = (&'a CellRec, u64, f64, f64, f64);
 /// The estimates (§12.5): the force of unit u on grain j is p_u a_{j,u}, with a_{j,u} the sum of
 /// the weighted facet area vectors A_f w_j n_f of u's cells at j (facets between two cells of u
 /// cancel); by virtual work, moving j by dx changes u's void by -a_{j,u}·dx. A unit with
-/// compliance K_u then adds the stiffness K_u a a^T, one with resistance R_u the drag R_u a a^T;
-/// the grain's estimates are their traces Σ_u K_u |a_{j,u}|^2 and Σ_u R_u |a_{j,u}|^2, bounds of
-/// the largest eigenvalue of each.
+/// compliance K_u then adds the stiffness K_u a a^T, one with resistance R_u the drag R_u a a^T,
+/// and over all the unit's grains the blocks K_u a_j a_k^T and R_u a_j a_k^T. The grain's estimates
+/// are the block row sums Σ_u K_u |a_{j,u}| S_u and Σ_u R_u |a_{j,u}| S_u, with S_u = Σ_k |a_{k,u}|
+/// over u's grains: a diagonal D with D ⪰ C for the whole matrix C (block Gershgorin), so a scheme
+/// implicit in D is stable for every mode of C, the collective squeeze of a unit by all its grains
+/// too (the trace Σ_u R_u |a_{j,u}|^2 bounds one grain's own block only, and fell short of that
+/// squeeze by up to the number of the unit's grains).
 pub fn on_cells<'a>(cells: impl Iterator<Item = CellLoad<'a>>, points: &PointSet, ids: IdSpace) -> Result<FluidForces, ForceError> {
     let pos = |gid: u64| -> Result<Vector3<f64>, ForceError> {
         let k = points.gid.binary_search(&gid).map_err(|_| ForceError::MissingPoint { gid })?;
@@ -187,18 +191,36 @@ pub fn on_cells<'a>(cells: impl Iterator<Item = CellLoad<'a>>, points: &PointSet
             }
         }
     }
-    // In ascending (grain, unit) order, so that each grain's sums do not depend on the hash order.
     let mut area_vectors: Vec<_> = area_vectors.into_iter().collect();
-    area_vectors.sort_unstable_by_key(|e| e.0);
-    for ((grain, _), (a, compliance, resistance)) in area_vectors {
-        let a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+    for (grain, k, c) in row_sum_bounds(&mut area_vectors) {
         let e = grains.get_mut(&grain).expect("a grain with an area vector has a force entry");
-        e[6] += a2 * compliance;
-        e[7] += a2 * resistance;
+        e[6] += k;
+        e[7] += c;
     }
     let mut grains: Vec<(u64, [f64; PER_GRAIN])> = grains.into_iter().collect();
     grains.sort_unstable_by_key(|e| e.0);
     Ok(FluidForces { grains, walls, hull })
+}
+
+/// The stiffness and drag estimates of [`on_cells`] from the area vectors a_{j,u} \[m^2\] of
+/// each (grain j, unit u) with u's compliance \[Pa/m^3\] and resistance \[Pa s/m^3\]: per grain,
+/// Σ_u K_u |a_{j,u}| S_u \[N/m\] and Σ_u R_u |a_{j,u}| S_u \[N s/m\], S_u = Σ_k |a_{k,u}| over
+/// u's grains (every grain of u must be in `area_vectors`). Sorted in place by (grain, unit), so
+/// the sums do not depend on the order they came in; one row per (grain, unit).
+pub fn row_sum_bounds(area_vectors: &mut [((u64, u64), ([f64; 3], f64, f64))]) -> Vec<(u64, f64, f64)> {
+    area_vectors.sort_unstable_by_key(|e| e.0);
+    let norm = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    let mut unit_sum: FxHashMap<u64, f64> = FxHashMap::default();
+    for ((_, unit), (a, _, _)) in area_vectors.iter() {
+        *unit_sum.entry(*unit).or_insert(0.0) += norm(a);
+    }
+    area_vectors
+        .iter()
+        .map(|((grain, unit), (a, compliance, resistance))| {
+            let row = norm(a) * unit_sum[unit];
+            (*grain, row * compliance, row * resistance)
+        })
+        .collect()
 }
 
 /// The whole bed's fluid forces (collective; exact sums, so independent of the rank count).
@@ -257,6 +279,49 @@ impl FluidTotals {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The drag matrix C = Σ_u R_u a_u a_u^T of grains around two units (random area vectors):
+    /// the row-sum diagonal D bounds it, D - C positive semi-definite, so the implicit drag is
+    /// stable for every mode; the per-grain traces do not (the squeeze of a unit by its grains).
+    #[test]
+    fn row_sums_bound_the_collective_drag_and_traces_do_not() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let units: [(u64, &[u64], f64); 2] = [(10, &[0, 1, 2, 3, 4, 5], 2.0), (11, &[3, 4, 5, 6], 0.5)];
+        let mut av = Vec::new();
+        for (u, grains, r) in units {
+            for &g in grains {
+                let a: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+                av.push(((g, u), (a, 0.0, r)));
+            }
+        }
+        let n = 7;
+        let mut c = nalgebra::DMatrix::<f64>::zeros(3 * n, 3 * n);
+        for ((j, u), (aj, _, r)) in &av {
+            for ((k, v), (ak, _, _)) in &av {
+                if u == v {
+                    for (x, y) in (0..3).flat_map(|x| (0..3).map(move |y| (x, y))) {
+                        c[(3 * *j as usize + x, 3 * *k as usize + y)] += r * aj[x] * ak[y];
+                    }
+                }
+            }
+        }
+        let mut rows = vec![0.0; n];
+        let mut traces = vec![0.0; n];
+        for ((g, _), (a, _, r)) in &av {
+            traces[*g as usize] += r * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+        }
+        for (g, _, d) in row_sum_bounds(&mut av) {
+            rows[g as usize] += d;
+        }
+        let least = |diag: &[f64]| {
+            let d = nalgebra::DMatrix::<f64>::from_fn(3 * n, 3 * n, |x, y| if x == y { diag[x / 3] } else { 0.0 });
+            (d - &c).symmetric_eigen().eigenvalues.min()
+        };
+        let scale = c.clone().symmetric_eigen().eigenvalues.max();
+        assert!(least(&rows) >= -1e-12 * scale, "D - C has {}", least(&rows));
+        assert!(least(&traces) < -0.1 * scale, "traces: {}", least(&traces));
+    }
 
     #[test]
     fn unit_pressure_weights_the_phases() {

@@ -878,9 +878,18 @@ impl CoupledStage {
         if let Some(r) = &self.end_reason {
             s.set("end_cause", r.as_str());
         }
-        s.set("fluid_forces", self.fluid_forces);
         if let Some(t) = &self.fluid_totals {
             fluid_force_summary(s, t, self.fluid_force_s, comm);
+        }
+        self.fluid_ratio_summary(s);
+    }
+
+    /// The fluid forces' run maxima of `summary.json` (§12.5). Each is already the same on every
+    /// rank (reduced when it was taken), so a run stopped by an error reports them from rank 0
+    /// alone.
+    pub fn fluid_ratio_summary(&self, s: &mut Summary) {
+        s.set("fluid_forces", self.fluid_forces);
+        if self.fluid_totals.is_some() {
             s.set("fluid_stiffness_dem_step_ratio_max", self.fluid_stiffness_max[0]);
             s.set("fluid_stiffness_interval_ratio_max", self.fluid_stiffness_max[1]);
             s.set("fluid_drag_interval_ratio_max", self.fluid_stiffness_max[2]);

@@ -600,8 +600,9 @@ impl Simulation {
 
     /// `summary.json` of a run that stopped on `e`, from rank 0 alone (the other ranks may have
     /// stopped elsewhere, so nothing here is collective): `end` = "error" with the error, where
-    /// the run was, the water balance and the saturation range as last checked, and the newest
-    /// checkpoint (the last state written whole). Best effort: a failure to write it is printed.
+    /// the run was, the water balance and the saturation range as last checked, the fluid forces'
+    /// run maxima, and the newest checkpoint (the last state written whole). Best effort: a
+    /// failure to write it is printed.
     fn error_summary(&self, st: &Stages, io: &RunIo, e: &SimError, comm: &Comm) {
         if !comm.is_root() {
             return;
@@ -622,6 +623,7 @@ impl Simulation {
         if let Some(c) = &st.coupled {
             s.set("coupled_intervals", c.intervals);
             s.set("retriangulations", c.retriangulations);
+            c.fluid_ratio_summary(&mut s);
         }
         s.set("last_checkpoint", io.checkpoint.exists().then(|| io.checkpoint.display().to_string()));
         let path = io.out.join("summary.json");
