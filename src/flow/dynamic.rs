@@ -364,7 +364,7 @@ impl DynamicFlow {
                     self.failed_solves += 1;
                     self.settle_debts(None);
                     if self.dt * 0.5 < self.settings.min_time_step {
-                        return Err(FlowError::Linalg(e));
+                        return Err(FlowError::SolveAtFloor { time: self.time, dt: self.dt * 0.5, source: e });
                     }
                     Attempt::Rejected { shorter: 0.5 * self.dt, unit: u64::MAX, cause: RejectCause::Solver }
                 }

@@ -80,6 +80,16 @@ pub enum FlowError {
         unit: u64,
         time: f64,
     },
+    #[error(
+        "the pressure system at t = {time:.6e} s could not be solved even with a step of {dt:.3e} s (the floor \
+         flow.dynamic.min_time_step halved once more): {source}. It is nearly singular: units cut off by air with little \
+         storage, as a bed squeezed beyond the pore geometry's range makes (docs/method.md §10.3, failed solves; §12.6)"
+    )]
+    SolveAtFloor {
+        time: f64,
+        dt: f64,
+        source: LinalgError,
+    },
     #[error("the water balance is off by {error:.3e} of the initial water (allowed {tolerance:.0e}, docs/method.md §9.7): {terms}")]
     WaterBalance { error: f64, tolerance: f64, terms: String },
     #[error(
