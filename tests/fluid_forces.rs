@@ -109,7 +109,7 @@ fn forces_bed(dir: &std::path::Path, end_time: f64) -> std::path::PathBuf {
 fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
     let dir = tempfile::tempdir().unwrap();
     // Two coupling intervals (of one DEM step each): the forces of the second come from the state
-    // the forces of the first moved. They agree to the flow solver's tolerance (1.7e-10 measured).
+    // the forces of the first moved. They agree to the flow solver's tolerance (1.4e-11 measured).
     // At the third, this bed's runs on 1 and 2 ranks part at a discrete event: an air entry (8
     // against 10 invasions) that the solver's round-off decides either way (docs/method.md §12.5).
     let case = forces_bed(dir.path(), 7.0e-6);
