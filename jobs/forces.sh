@@ -9,7 +9,8 @@
 #     10e3 beads overlap by most of a radius under the suction's forces, beyond the pore geometry's
 #     range: docs/method.md §12.6); SCENES default "4 3".
 #     Environment as jobs/table1.sh (RANKS, BIN, PLOT); END_TIME [s], if set, ends every scene
-#     there (scene #2 takes hours: docs/results.md).
+#     there (scene #2 takes hours: docs/results.md); INTERFACE, if set, is the forces' law of the
+#     units with an interface (forces.interface: full, wetted, water; docs/case-reference.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-out/forces-study}
@@ -24,12 +25,15 @@ runs=()
 for n in $SCENES; do
   for name in "run$n" "run$n-forces"; do
     sed "${END_SED[@]}" "cases/table1/$name.toml" > "$OUT/cases/$name.toml"
+    if [ -n "${INTERFACE:-}" ] && [ "$name" != "run$n" ]; then
+      sed -i "s/^interface = \"[a-z]*\"/interface = \"$INTERFACE\"/" "$OUT/cases/$name.toml"
+    fi
     runs+=("$name")
   done
 done
 PLOT=0 YOUNG=$MODULUS CASE_DIR="$OUT/cases" bash jobs/table1.sh "$OUT" "$GRAINS" "${runs[*]}"
 {
-  echo "Beads of E = $MODULUS Pa, $GRAINS grains: bash jobs/forces.sh $*${END_TIME:+ (END_TIME=$END_TIME s)}"
+  echo "Beads of E = $MODULUS Pa, $GRAINS grains: bash jobs/forces.sh $*${END_TIME:+ (END_TIME=$END_TIME s)}${INTERFACE:+ (INTERFACE=$INTERFACE)}"
   echo
   /usr/bin/python3 jobs/forces_compare.py "$OUT" $SCENES
 } > "$OUT/forces.md"

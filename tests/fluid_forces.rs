@@ -22,7 +22,7 @@ fn uniform_pressure_pushes_no_grain_and_every_wall_by_p_times_its_area() {
     let comm = Comm::local();
     let st = PoreState::build(&p.grains, &p.walls, &Slabs::single(2), &PoresSection::default(), &comm).unwrap();
     let pressure = 1234.5;
-    let ff = forces::on_cells(st.cells_of_owned_units().map(|(c, u)| (c, u, pressure, 0.0, 0.0)), &st.points, st.assembly.ids).unwrap();
+    let ff = forces::on_cells(st.cells_of_owned_units().map(|(c, u)| (c, u, pressure, false)), &st.points, st.assembly.ids).unwrap();
     assert_eq!(ff.grains.len(), p.grains.len(), "every grain is in some cell");
     let r = p.grains[0].radius;
     // The scale of one facet's force: p R^2.
@@ -109,7 +109,8 @@ fn forces_bed(dir: &std::path::Path, end_time: f64) -> std::path::PathBuf {
 fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
     let dir = tempfile::tempdir().unwrap();
     // Two coupling intervals (of one DEM step each): the forces of the second come from the state
-    // the forces of the first moved. They agree to the flow solver's tolerance (1.4e-11 measured).
+    // the forces of the first moved. They agree to the flow solver's tolerance (4.4e-10 measured:
+    // the drag bound is a solve of its own, docs/method.md §12.5).
     // At the third, this bed's runs on 1 and 2 ranks part at a discrete event: an air entry (8
     // against 10 invasions) that the solver's round-off decides either way (docs/method.md §12.5).
     let case = forces_bed(dir.path(), 7.0e-6);
@@ -123,7 +124,9 @@ fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
     println!("coupled bed, 1 rank: grains {g1:?} N, walls {walls:?}, {} s of fluid forces", s1["fluid_forces_time_s"]);
     assert!(g1.iter().all(|x| x.is_finite()));
     let drag = s1["fluid_drag_interval_ratio_max"].as_f64().unwrap();
-    assert!(drag > 0.0 && drag < 1.0, "drag ratio {drag}");
+    // The drag through the flow (docs/method.md §12.5) makes even this bed's grains overdamped
+    // within one DEM step (h c_f / 2m = 14 measured): the implicit drag takes that.
+    assert!(drag > 0.0 && drag.is_finite(), "drag ratio {drag}");
     let Some((ok, _, err)) = common::mpirun(2, &[case.to_str().unwrap(), "--out", o2.to_str().unwrap()]) else {
         return;
     };
@@ -213,8 +216,8 @@ fn the_suction_pulls_scene_4_together() {
     // Scene #4 of Table 1 on 400 grains of 1 MPa (docs/results.md, the comparison with and
     // without the forces): over its first 2 ms, with the forces on, the suction of the pore
     // water (2500 Pa) holds the swelling bed lower and denser than the paper's model does, at the
-    // same absorbed water (0.16 g/g). Over the whole scene the bed stands 0.3-2.9 % lower while it
-    // is wet (up to 0.3 g/g), and up to 1.1 % higher once it has drained.
+    // same absorbed water (0.16 g/g): -4.9 % measured. Over the whole scene the bed stands up to
+    // 12 % lower (docs/results.md).
     let dir = tempfile::tempdir().unwrap();
     let mut figures = Vec::new();
     for name in ["run4", "run4-forces"] {

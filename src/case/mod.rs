@@ -56,6 +56,33 @@ pub struct ForcesSection {
     /// solve they are computed and reported
     /// (`summary.json`: `fluid_force_on_grains_n`, `fluid_force_on_walls_n`). Default false.
     pub fluid: bool,
+    /// What the fluids of a unit with an interface press on its grains with (docs/method.md
+    /// §12.4). Default `"water"`.
+    pub interface: InterfacePressure,
+}
+
+/// The pressure a pore unit with an air-water interface exerts on its grains (docs/method.md
+/// §12.4), p_a less a suction, with p_a the air's, p_w the unit's water pressure, s its saturation
+/// and pc(s) its capillary law. At fixed water, a squeeze raises s; a law whose suction grows with s
+/// pulls a grain that squeezes the unit further in (a negative stiffness).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InterfacePressure {
+    /// p_w, its suction no more than the largest entry pressure of the unit's throats: the water
+    /// is continuous with its wet neighbours', and meets the air in menisci across the throats
+    /// to the drained units, which hold no more than their entry pressure. Its suction falls as
+    /// the unit fills: stable.
+    #[default]
+    Water,
+    /// s p_w + (1 - s) p_a: the wetted fraction s of the unit's surface sees the water (Bishop's
+    /// effective stress with chi = s). Its suction s pc(s) grows with s for the paper's law
+    /// (Eq. 1): a negative stiffness at every interface unit, which ejects the weakly held grains
+    /// at a free top (docs/results.md).
+    Wetted,
+    /// p_a - pc(1): the unit holds its grains with the suction at which it is full, whatever its
+    /// water. No stiffness of its saturation, but a jump against the water of its saturated
+    /// neighbours.
+    Full,
 }
 
 /// Where the water a swelling grain takes in comes from.

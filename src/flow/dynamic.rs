@@ -326,6 +326,64 @@ impl DynamicFlow {
         fixed.iter().enumerate().map(|(i, &f)| f && self.tp.role[i] == Role::Free && st.phase[i] == UnitPhase::Saturated).collect()
     }
 
+    /// The drag potentials q = L^{-1} s of the owned units \[Pa s/m\] (docs/method.md §12.5), for the
+    /// grains' drag estimates of [`crate::flow::forces::row_sum_bounds`]. L is the conductance
+    /// matrix (throats `k` of [`Self::conductances`]) of the saturated units the flow moves (those
+    /// whose cluster reaches a reservoir or an interface unit), with every other unit's pressure
+    /// held: over an instant, an interface unit's pressure is that of its saturation, a
+    /// reservoir's its own. `s` \[m^2\] is per owned unit (the sums S_u of its grains' area
+    /// vectors). A unit outside L gets 0. L is an M-matrix, so L^{-1} >= 0 entrywise: the grains'
+    /// drag through the flow, A^T L^{-1} A, has block row sums of at most Σ_u |a_{j,u}| q_u.
+    /// One solve of its own per call (a new AMG setup: the result does not depend on earlier
+    /// calls, so a restart repeats it; collective).
+    pub fn drag_potentials(&self, k: &[f64], s: &[f64], comm: &Comm) -> Result<Vec<f64>, FlowError> {
+        let net = &self.tp.net;
+        let st = &self.tp.state;
+        let n = net.n_owned();
+        let sliver = vec![false; net.units.len()];
+        let (fixed, _) = self.fixed_units(k, &sliver, comm);
+        let moved: Vec<bool> = (0..net.units.len()).map(|i| !fixed[i] && self.tp.role[i] == Role::Free && st.phase[i] == UnitPhase::Saturated).collect();
+        let mut rows = [(0..n).filter(|&i| moved[i]).count() as u64];
+        comm.sum_u64_in_place(&mut rows);
+        if rows[0] == 0 {
+            return Ok(vec![0.0; n]);
+        }
+        let mut diag = vec![0.0; n];
+        for (e, &kv) in net.ends.iter().zip(k) {
+            for &i in e {
+                if i < n && moved[i] && kv > 0.0 {
+                    diag[i] += kv;
+                }
+            }
+        }
+        // A unit outside L keeps an identity row (its potential 0).
+        let rhs: Vec<f64> = (0..n).map(|i| if moved[i] && diag[i] > 0.0 { s[i] } else { 0.0 }).collect();
+        for d in diag.iter_mut().filter(|d| **d <= 0.0) {
+            *d = 1.0;
+        }
+        for i in (0..n).filter(|&i| !moved[i]) {
+            diag[i] = 1.0;
+        }
+        let mut system = PressureSystem::new(net.owned.clone(), &self.solver, comm)?;
+        let mut m = system.builder();
+        for (e, &kv) in net.ends.iter().zip(k) {
+            if kv > 0.0 && moved[e[0]] && moved[e[1]] {
+                for (me, other) in [(e[0], e[1]), (e[1], e[0])] {
+                    if me < n {
+                        m.add(net.gid(me), net.gid(other), -kv)?;
+                    }
+                }
+            }
+        }
+        for (i, &d) in diag.iter().enumerate() {
+            m.add(net.gid(i), net.gid(i), d)?;
+        }
+        system.set_matrix(m)?;
+        system.set_row_weights(diag.iter().map(|d| 1.0 / d.sqrt()).collect());
+        let (q, _) = system.solve(&rhs, &vec![0.0; n])?;
+        Ok(q.into_iter().zip(&moved).map(|(q, &m)| if m { q.max(0.0) } else { 0.0 }).collect())
+    }
+
     /// The fill debt of owned unit `i` [m^3] ([`Self::fill_debt`]).
     fn debt(&self, i: usize) -> f64 {
         self.fill_debt.get(i).copied().unwrap_or(0.0)

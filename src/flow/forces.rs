@@ -32,6 +32,7 @@
 //! when the grains do not overlap. A facet with no grain vertex (on the box hull, or between wall
 //! vertices) gives its force to the walls its vertices lie on.
 
+use crate::case::InterfacePressure;
 use crate::flow::UnitPhase;
 use crate::pore::cells::{IdSpace, PointSet};
 use crate::pore::geom::{facet_angles, triangle_area};
@@ -55,6 +56,9 @@ pub struct FluidForces {
     /// The part of `walls` from the box hull's facets in each wall's plane: the traction of the
     /// fluid on the wall's open area \[N\] (at a pressure reservoir, the reservoir's push).
     pub hull: [[f64; 3]; 6],
+    /// Per (grain, unit), sorted: the area vector a_{j,u} \[m^2\] of the units the estimates were
+    /// asked for ([`on_cells`]).
+    pub area_vectors: Vec<((u64, u64), [f64; 3])>,
 }
 
 #[derive(Debug, Clone, Error, PartialEq)]
@@ -63,50 +67,84 @@ pub enum ForceError {
     MissingPoint { gid: u64 },
 }
 
-/// The pressure the fluids exert in a unit \[Pa\]: the water pressure `p_w` when saturated, the air
-/// pressure `p_a` when drained, s p_w + (1 - s) p_a with an interface.
-pub fn unit_pressure(phase: UnitPhase, saturation: f64, p_w: f64, p_a: f64) -> f64 {
-    match phase {
-        UnitPhase::Saturated => p_w,
-        UnitPhase::Drained => p_a,
-        UnitPhase::Interface => {
-            let s = saturation.clamp(0.0, 1.0);
-            s * p_w + (1.0 - s) * p_a
+/// A unit with an air-water interface as the laws of §12.4 see it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Meniscus {
+    /// Saturation s [-].
+    pub saturation: f64,
+    /// Capillary pressure p_a - p_w \[Pa\].
+    pub pc: f64,
+    /// The unit's law's ds/dp at s \[1/Pa\].
+    pub ds_dp: f64,
+    /// Its capillary pressure when full, pc(1) \[Pa\].
+    pub pc_full: f64,
+    /// The largest entry pressure of its throats \[Pa\]: a meniscus spanning a throat holds no
+    /// more.
+    pub pc_throats: f64,
+}
+
+impl Meniscus {
+    /// The suction the grains feel under `law` \[Pa\] (p = p_a - suction).
+    pub fn suction(&self, law: InterfacePressure) -> f64 {
+        match law {
+            InterfacePressure::Water => self.pc.min(self.pc_throats),
+            InterfacePressure::Wetted => self.saturation.clamp(0.0, 1.0) * self.pc,
+            InterfacePressure::Full => self.pc_full,
         }
     }
 }
 
-/// The compliance of a unit's pressure against a change of its void volume at fixed water
-/// \[Pa/m^3\], as felt by the grains: s^2 / (V ds/dp) with an interface (the unit's pc(s) law), 0
-/// when saturated (incompressible water answers through the flow, a drag, not a stiffness) or
-/// drained.
-pub fn unit_compliance(phase: UnitPhase, saturation: f64, volume: f64, ds_dp: f64) -> f64 {
-    if phase != UnitPhase::Interface || !(volume > 0.0) || !(ds_dp > 0.0) {
-        return 0.0;
+/// The pressure the fluids exert in a unit \[Pa\]: the water pressure `p_w` when saturated, the air
+/// pressure `p_a` when drained, and with an interface p_a less the suction of `law` (§12.4).
+pub fn unit_pressure(law: InterfacePressure, phase: UnitPhase, p_w: f64, p_a: f64, m: &Meniscus) -> f64 {
+    match phase {
+        UnitPhase::Saturated => p_w,
+        UnitPhase::Drained => p_a,
+        UnitPhase::Interface => p_a - m.suction(law),
     }
-    let s = saturation.clamp(0.0, 1.0);
-    s * s / (volume * ds_dp)
 }
 
-/// One cell for [`on_cells`]: the cell, its unit's id, the unit's pressure \[Pa\],
-/// [`unit_compliance`] \[Pa/m^3\] and flow resistance 1 / (sum of its throats' conductances)
-/// \[Pa s/m^3\] (0 = none).
-pub type CellLoad<'a> = (&'a CellRec, u64, f64, f64, f64);
+/// A bound on the compliance of a unit's pressure under `law` against a change of its void volume V
+/// \[m^3\] at fixed water, as felt by the grains \[Pa/m^3\] (§12.5): |dp/dV| with an interface,
+/// from the saturation s = W / V, (s / V)|d suction / ds|, and from the law's threshold pressure,
+/// which goes as V^(-1/3) (the suction over 3 V). 0 when saturated (incompressible water answers
+/// through the flow, a drag, not a stiffness) or drained.
+/// - `Water`: (s / V) / (ds/dp) below the throats' bound, 0 on it;
+/// - `Wetted`: (s / V)|pc - s / (ds/dp)|, a negative stiffness (s pc grows with s);
+/// - `Full`: no part of s.
+pub fn unit_compliance(law: InterfacePressure, phase: UnitPhase, volume: f64, m: &Meniscus) -> f64 {
+    if phase != UnitPhase::Interface || !(volume > 0.0) {
+        return 0.0;
+    }
+    let s = m.saturation.clamp(0.0, 1.0);
+    let slope = if m.ds_dp > 0.0 { s / m.ds_dp } else { 0.0 };
+    let of_saturation = match law {
+        InterfacePressure::Water if m.pc < m.pc_throats => slope,
+        InterfacePressure::Water => 0.0,
+        InterfacePressure::Wetted => s * (m.pc - slope).abs(),
+        InterfacePressure::Full => 0.0,
+    };
+    let k = (of_saturation + m.suction(law).abs() / 3.0) / volume;
+    if k.is_finite() {
+        k
+    } else {
+        0.0
+    }
+}
+
+/// One cell for [`on_cells`]: the cell, its unit's id, the unit's pressure \[Pa\], and whether the
+/// unit's stiffness or drag is to be estimated (its area vectors kept, §12.5).
+pub type CellLoad<'a> = (&'a CellRec, u64, f64, bool);
 
 /// The partial forces of the fluid in `cells` on the grains and walls, with the vertex positions
 /// from `points` (this rank's points, sorted by id). Every cell of a unit must come from the same
 /// rank (the unit's owner: the stiffness and drag estimates need the unit whole).
 ///
-/// The estimates (§12.5): the force of unit u on grain j is p_u a_{j,u}, with a_{j,u} the sum of
-/// the weighted facet area vectors A_f w_j n_f of u's cells at j (facets between two cells of u
-/// cancel); by virtual work, moving j by dx changes u's void by -a_{j,u}·dx. A unit with
-/// compliance K_u then adds the stiffness K_u a a^T, one with resistance R_u the drag R_u a a^T,
-/// and over all the unit's grains the blocks K_u a_j a_k^T and R_u a_j a_k^T. The grain's estimates
-/// are the block row sums Σ_u K_u |a_{j,u}| S_u and Σ_u R_u |a_{j,u}| S_u, with S_u = Σ_k |a_{k,u}|
-/// over u's grains: a diagonal D with D ⪰ C for the whole matrix C (block Gershgorin), so a scheme
-/// implicit in D is stable for every mode of C, the collective squeeze of a unit by all its grains
-/// too (the trace Σ_u R_u |a_{j,u}|^2 bounds one grain's own block only, and fell short of that
-/// squeeze by up to the number of the unit's grains).
+/// For the estimates (§12.5) it keeps, per (grain j, unit u) of the units asked for, the area
+/// vector a_{j,u}: the sum of the weighted facet area vectors A_f w_j n_f of u's cells at j (facets
+/// between two cells of u cancel). By virtual work, moving j by dx changes u's void by
+/// -a_{j,u}·dx, so u's pressure p_u gives j the force p_u a_{j,u}, and its response to the grains'
+/// motion gives them the stiffness and drag blocks of [`FluidForces::add_estimates`].
 pub fn on_cells<'a>(cells: impl Iterator<Item = CellLoad<'a>>, points: &PointSet, ids: IdSpace) -> Result<FluidForces, ForceError> {
     let pos = |gid: u64| -> Result<Vector3<f64>, ForceError> {
         let k = points.gid.binary_search(&gid).map_err(|_| ForceError::MissingPoint { gid })?;
@@ -115,13 +153,11 @@ pub fn on_cells<'a>(cells: impl Iterator<Item = CellLoad<'a>>, points: &PointSet
     let mut grains: FxHashMap<u64, [f64; PER_GRAIN]> = FxHashMap::default();
     let mut walls = [[0.0; 3]; 6];
     let mut hull = [[0.0; 3]; 6];
-    // Per (grain, unit): a_{j,u} [m^2] and the unit's compliance and resistance.
-    let mut area_vectors: FxHashMap<(u64, u64), ([f64; 3], f64, f64)> = FxHashMap::default();
-    for (c, unit, p, compliance, resistance) in cells {
-        if p == 0.0 && compliance == 0.0 && resistance == 0.0 {
+    let mut area_vectors: FxHashMap<(u64, u64), [f64; 3]> = FxHashMap::default();
+    for (c, unit, p, estimate) in cells {
+        if p == 0.0 && !estimate {
             continue;
         }
-        let estimate = compliance > 0.0 || resistance > 0.0;
         let x: [Vector3<f64>; 4] = [pos(c.key[0])?, pos(c.key[1])?, pos(c.key[2])?, pos(c.key[3])?];
         for i in 0..4 {
             // The facet opposite vertex i, its vertices in ascending id (the order the cell on the
@@ -161,9 +197,9 @@ pub fn on_cells<'a>(cells: impl Iterator<Item = CellLoad<'a>>, points: &PointSet
                         e[3 + a] += p * fluid * w * n[a];
                     }
                     if estimate {
-                        let av = area_vectors.entry((c.key[v[k]], unit)).or_insert(([0.0; 3], compliance, resistance));
+                        let av = area_vectors.entry((c.key[v[k]], unit)).or_insert([0.0; 3]);
                         for a in 0..3 {
-                            av.0[a] += area * w * n[a];
+                            av[a] += area * w * n[a];
                         }
                     }
                 }
@@ -192,35 +228,64 @@ pub fn on_cells<'a>(cells: impl Iterator<Item = CellLoad<'a>>, points: &PointSet
         }
     }
     let mut area_vectors: Vec<_> = area_vectors.into_iter().collect();
-    for (grain, k, c) in row_sum_bounds(&mut area_vectors) {
-        let e = grains.get_mut(&grain).expect("a grain with an area vector has a force entry");
-        e[6] += k;
-        e[7] += c;
-    }
+    // Sorted by (grain, unit), so that sums over them do not depend on the order they came in.
+    area_vectors.sort_unstable_by_key(|e| e.0);
     let mut grains: Vec<(u64, [f64; PER_GRAIN])> = grains.into_iter().collect();
     grains.sort_unstable_by_key(|e| e.0);
-    Ok(FluidForces { grains, walls, hull })
+    Ok(FluidForces { grains, walls, hull, area_vectors })
 }
 
-/// The stiffness and drag estimates of [`on_cells`] from the area vectors a_{j,u} \[m^2\] of
-/// each (grain j, unit u) with u's compliance \[Pa/m^3\] and resistance \[Pa s/m^3\]: per grain,
-/// Σ_u K_u |a_{j,u}| S_u \[N/m\] and Σ_u R_u |a_{j,u}| S_u \[N s/m\], S_u = Σ_k |a_{k,u}| over
-/// u's grains (every grain of u must be in `area_vectors`). Sorted in place by (grain, unit), so
-/// the sums do not depend on the order they came in; one row per (grain, unit).
-pub fn row_sum_bounds(area_vectors: &mut [((u64, u64), ([f64; 3], f64, f64))]) -> Vec<(u64, f64, f64)> {
-    area_vectors.sort_unstable_by_key(|e| e.0);
-    let norm = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-    let mut unit_sum: FxHashMap<u64, f64> = FxHashMap::default();
-    for ((_, unit), (a, _, _)) in area_vectors.iter() {
-        *unit_sum.entry(*unit).or_insert(0.0) += norm(a);
+fn norm3(a: &[f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// S_u = Σ_j |a_{j,u}| \[m^2\] of every unit u in `area_vectors` (per (grain, unit), sorted), over
+/// u's grains.
+pub fn unit_area_sums(area_vectors: &[((u64, u64), [f64; 3])]) -> FxHashMap<u64, f64> {
+    let mut sums: FxHashMap<u64, f64> = FxHashMap::default();
+    for ((_, unit), a) in area_vectors {
+        *sums.entry(*unit).or_insert(0.0) += norm3(a);
     }
+    sums
+}
+
+/// The block row sums of the stiffness and drag matrices over the grains (§12.5), one row per
+/// (grain j, unit u) of `area_vectors` (sorted): |a_{j,u}| S_u K_u \[N/m\] and |a_{j,u}| q_u
+/// \[N s/m\], with `coefficients(u)` = (K_u \[Pa/m^3\], q_u \[Pa s/m\]).
+///
+/// A unit of compliance K_u adds the blocks K_u a_{j,u} a_{k,u}^T, whose block row sum at j is
+/// at most K_u |a_{j,u}| S_u. The drag couples the units through the flow: the grains' velocities
+/// v change the saturated units' voids by -A v, the water leaves through L p = A v (L the
+/// conductance matrix of the saturated units, every other unit's pressure held), and the grains
+/// feel A^T p = A^T L^{-1} A v. L is an M-matrix, so L^{-1} >= 0 entrywise, and the block row sum
+/// of A^T L^{-1} A at j is at most Σ_u |a_{j,u}| q_u with q = L^{-1} S
+/// ([`crate::flow::DynamicFlow::drag_potentials`]). By the block Gershgorin theorem the diagonal D
+/// of these sums bounds the whole matrix C, D ⪰ C: a scheme implicit in D is stable for every mode
+/// of C, the squeeze of the whole bed too. q_u = S_u / g_u, with g_u the unit's own conductance,
+/// bounds the blocks of one unit only (L replaced by its diagonal).
+pub fn row_sum_bounds(area_vectors: &[((u64, u64), [f64; 3])], coefficients: impl Fn(u64) -> (f64, f64)) -> Vec<(u64, f64, f64)> {
+    let sums = unit_area_sums(area_vectors);
     area_vectors
         .iter()
-        .map(|((grain, unit), (a, compliance, resistance))| {
-            let row = norm(a) * unit_sum[unit];
-            (*grain, row * compliance, row * resistance)
+        .map(|((grain, unit), a)| {
+            let (compliance, q) = coefficients(*unit);
+            let norm = norm3(a);
+            (*grain, norm * sums[unit] * compliance, norm * q)
         })
         .collect()
+}
+
+impl FluidForces {
+    /// Adds the stiffness and drag estimates (values 6 and 7 of [`FluidForces::grains`]) of the
+    /// units whose area vectors were kept, with `coefficients(u)` = (K_u \[Pa/m^3\], q_u \[Pa s/m\])
+    /// of [`row_sum_bounds`].
+    pub fn add_estimates(&mut self, coefficients: impl Fn(u64) -> (f64, f64)) {
+        for (grain, k, c) in row_sum_bounds(&self.area_vectors, coefficients) {
+            let at = self.grains.binary_search_by_key(&grain, |e| e.0).expect("a grain with an area vector has a force entry");
+            self.grains[at].1[6] += k;
+            self.grains[at].1[7] += c;
+        }
+    }
 }
 
 /// The whole bed's fluid forces (collective; exact sums, so independent of the rank count).
@@ -280,53 +345,105 @@ impl FluidTotals {
 mod tests {
     use super::*;
 
-    /// The drag matrix C = Σ_u R_u a_u a_u^T of grains around two units (random area vectors):
-    /// the row-sum diagonal D bounds it, D - C positive semi-definite, so the implicit drag is
-    /// stable for every mode; the per-grain traces do not (the squeeze of a unit by its grains).
+    /// Grains around a chain of five saturated units, the water leaving at one end only (the
+    /// bed's bulk under its top): conductance matrix L, drag matrix C = A^T L^{-1} A (random area
+    /// vectors). The row sums with q = L^{-1} S bound it, D - C positive semi-definite, so the
+    /// implicit drag is stable for every mode; with each unit's own conductance alone (q = S / g_u,
+    /// L's diagonal) they do not: the whole chain's squeeze drives its water through all of it.
     #[test]
-    fn row_sums_bound_the_collective_drag_and_traces_do_not() {
+    fn row_sums_through_the_flow_bound_the_bed_s_drag_and_a_unit_s_own_do_not() {
+        use nalgebra::{DMatrix, DVector};
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let units: [(u64, &[u64], f64); 2] = [(10, &[0, 1, 2, 3, 4, 5], 2.0), (11, &[3, 4, 5, 6], 0.5)];
+        let (units, grains_per, g) = (5usize, 6usize, 2.0);
+        // Unit u has grains 3u .. 3u + 6: neighbours share three.
+        let n = 3 * (units - 1) + grains_per;
         let mut av = Vec::new();
-        for (u, grains, r) in units {
-            for &g in grains {
+        for u in 0..units {
+            for j in 3 * u..3 * u + grains_per {
                 let a: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
-                av.push(((g, u), (a, 0.0, r)));
+                av.push(((j as u64, u as u64), a));
             }
         }
-        let n = 7;
-        let mut c = nalgebra::DMatrix::<f64>::zeros(3 * n, 3 * n);
-        for ((j, u), (aj, _, r)) in &av {
-            for ((k, v), (ak, _, _)) in &av {
-                if u == v {
-                    for (x, y) in (0..3).flat_map(|x| (0..3).map(move |y| (x, y))) {
-                        c[(3 * *j as usize + x, 3 * *k as usize + y)] += r * aj[x] * ak[y];
-                    }
-                }
+        av.sort_unstable_by_key(|e| e.0);
+        // The chain, its last unit next to a unit of held pressure.
+        let mut l = DMatrix::<f64>::zeros(units, units);
+        for u in 0..units {
+            l[(u, u)] = 2.0 * g;
+            if u > 0 {
+                l[(u, u - 1)] = -g;
+                l[(u - 1, u)] = -g;
             }
         }
-        let mut rows = vec![0.0; n];
-        let mut traces = vec![0.0; n];
-        for ((g, _), (a, _, r)) in &av {
-            traces[*g as usize] += r * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+        l[(0, 0)] = g;
+        let linv = l.clone().try_inverse().expect("L is regular");
+        assert!(linv.iter().all(|&x| x >= 0.0), "L^-1 is not entrywise nonnegative");
+        let mut a = DMatrix::<f64>::zeros(units, 3 * n);
+        for ((j, u), v) in &av {
+            for x in 0..3 {
+                a[(*u as usize, 3 * *j as usize + x)] = v[x];
+            }
         }
-        for (g, _, d) in row_sum_bounds(&mut av) {
-            rows[g as usize] += d;
-        }
+        let c = a.transpose() * &linv * &a;
+        let sums = unit_area_sums(&av);
+        let s = DVector::<f64>::from_fn(units, |u, _| sums[&(u as u64)]);
+        let q = &linv * &s;
+        let diag_of = |rows: Vec<(u64, f64, f64)>| {
+            let mut d = vec![0.0; n];
+            for (j, _, c) in rows {
+                d[j as usize] += c;
+            }
+            d
+        };
+        let through_flow = diag_of(row_sum_bounds(&av, |u| (0.0, q[u as usize])));
+        let own = diag_of(row_sum_bounds(&av, |u| (0.0, s[u as usize] / l[(u as usize, u as usize)])));
         let least = |diag: &[f64]| {
-            let d = nalgebra::DMatrix::<f64>::from_fn(3 * n, 3 * n, |x, y| if x == y { diag[x / 3] } else { 0.0 });
+            let d = DMatrix::<f64>::from_fn(3 * n, 3 * n, |x, y| if x == y { diag[x / 3] } else { 0.0 });
             (d - &c).symmetric_eigen().eigenvalues.min()
         };
         let scale = c.clone().symmetric_eigen().eigenvalues.max();
-        assert!(least(&rows) >= -1e-12 * scale, "D - C has {}", least(&rows));
-        assert!(least(&traces) < -0.1 * scale, "traces: {}", least(&traces));
+        assert!(least(&through_flow) >= -1e-12 * scale, "D - C has {}", least(&through_flow));
+        assert!(least(&own) < -0.1 * scale, "a unit's own conductance: {}", least(&own));
+    }
+
+    /// At fixed water, a squeeze of a unit with an interface raises its saturation. For the
+    /// paper's law (Eq. 1) with the shapes of 4 to 20 throats and saturations 0.05 to 0.95, a
+    /// squeeze of 1 % lowers the wetted law's pressure (s pc(s) grows with s: the unit pulls the
+    /// grain that squeezes it further in) and not the full or water laws'; the compliance bound
+    /// covers the wetted law's change.
+    #[test]
+    fn a_squeeze_lowers_the_wetted_law_s_pressure_and_not_the_others() {
+        use crate::pore::shape::PcS;
+        use InterfacePressure::*;
+        let (v0, v1) = (1e-11, 0.99e-11);
+        for n in [4, 6, 8, 10, 12, 20] {
+            let pcs = PcS::new(v0, n, 0.0728).expect("a law");
+            let at = |s: f64| Meniscus { saturation: s, pc: pcs.pc(s), ds_dp: pcs.ds_dp(s), pc_full: pcs.pc(1.0), pc_throats: f64::INFINITY };
+            for k in 1..20 {
+                let s0 = 0.05 * k as f64;
+                let felt = |law, v: f64| unit_pressure(law, UnitPhase::Interface, -pcs.pc(s0 * v0 / v), 0.0, &at(s0 * v0 / v));
+                let change = |law| felt(law, v1) - felt(law, v0);
+                assert!(change(Wetted) < 0.0, "n {n}, s {s0}: wetted {}", change(Wetted));
+                assert!(change(Full) == 0.0 && change(Water) > 0.0, "n {n}, s {s0}: full {}, water {}", change(Full), change(Water));
+                for law in [Wetted, Water] {
+                    let bound = unit_compliance(law, UnitPhase::Interface, v0, &at(s0)) * (v0 - v1);
+                    assert!(change(law).abs() <= 1.05 * bound, "n {n}, s {s0}, {law:?}: {} against the bound {bound}", change(law));
+                }
+            }
+        }
     }
 
     #[test]
     fn unit_pressure_weights_the_phases() {
-        assert_eq!(unit_pressure(UnitPhase::Saturated, 0.3, -100.0, 0.0), -100.0);
-        assert_eq!(unit_pressure(UnitPhase::Drained, 0.3, -100.0, 0.0), 0.0);
-        assert!((unit_pressure(UnitPhase::Interface, 0.25, -100.0, 20.0) - (-25.0 + 15.0)).abs() < 1e-12);
+        use InterfacePressure::*;
+        let m = Meniscus { saturation: 0.25, pc: 120.0, ds_dp: 1e-3, pc_full: 50.0, pc_throats: 100.0 };
+        for law in [Full, Wetted, Water] {
+            assert_eq!(unit_pressure(law, UnitPhase::Saturated, -100.0, 20.0, &m), -100.0);
+            assert_eq!(unit_pressure(law, UnitPhase::Drained, -100.0, 20.0, &m), 20.0);
+        }
+        assert!((unit_pressure(Wetted, UnitPhase::Interface, -100.0, 20.0, &m) - (20.0 - 30.0)).abs() < 1e-12);
+        // The water's suction, held to what the throats' menisci hold.
+        assert_eq!(unit_pressure(Water, UnitPhase::Interface, -100.0, 20.0, &m), -80.0);
+        assert_eq!(unit_pressure(Full, UnitPhase::Interface, -100.0, 20.0, &m), -30.0);
     }
 }

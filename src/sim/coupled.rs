@@ -28,6 +28,7 @@ use super::flow::FlowStage;
 use super::growth::{bed_height, GrowthStage};
 use super::stages::DemStage;
 use super::{EndReason, RunIo, SimError, Simulation, StageId};
+use crate::case::InterfacePressure;
 use crate::dem::grains::sphere_volume;
 use crate::flow::{FlowNetwork, Role, Sources, Truncation, UnitPhase, UnitState};
 use crate::io::h5::Cell;
@@ -120,6 +121,12 @@ pub struct CoupledStage {
     pub end_reason: Option<String>,
     /// The sources and the new network of stage 3, for stage 4.
     pending: Option<(Sources, FlowNetwork)>,
+    /// What a unit with an interface presses on its grains with (`forces.interface`, §12.4).
+    fluid_law: InterfacePressure,
+    /// Per owned grain, its mean velocity over the last interval \[m/s\]: the motion the flow's
+    /// pressures answered, about which the drag is linearised (§12.5). Empty at the start and after
+    /// a checkpoint of the schedule (a restart has none either).
+    mean_velocity: FxHashMap<u64, nalgebra::Vector3<f64>>,
     /// Whether the fluids push on the grains (`forces.fluid`), the whole bed's fluid forces at the
     /// start of the last interval, and the wall time spent computing them \[s\].
     fluid_forces: bool,
@@ -165,6 +172,8 @@ impl CoupledStage {
             end_reason: None,
             pending: None,
             fluid_forces: sim.case.forces.is_some_and(|f| f.fluid),
+            fluid_law: sim.case.forces.map_or(InterfacePressure::default(), |f| f.interface),
+            mean_velocity: FxHashMap::default(),
             fluid_totals: None,
             fluid_force_s: 0.0,
             fluid_stiffness_max: [0.0; 3],
@@ -281,6 +290,7 @@ impl CoupledStage {
         // The state's, not the saturated throats': a small unit held to its cluster by one thin
         // throat, its others towards drained units, answers a squeeze with 1e7 Pa where the
         // saturated conductances promise 1e2 (measured on scene #4's bed).
+        let law = self.fluid_law;
         let throat_k = flow.dynamic().conductances();
         let mut cond = vec![0.0; tp.net.units.len()];
         for (&k, e) in throat_k.iter().zip(&tp.net.ends) {
@@ -294,13 +304,29 @@ impl CoupledStage {
         // air next to it). The flow's water pressure in a squeezed unit cut off by air has no such
         // bound (its throats to the drained units carry nothing, §9.4), so the grains feel it
         // within these bounds (§12.5).
+        let mut pc_throats = vec![0.0f64; tp.net.units.len()];
+        for (th, e) in tp.net.throats.iter().zip(&tp.net.ends) {
+            for &i in e {
+                pc_throats[i] = pc_throats[i].max(th.entry_pressure);
+            }
+        }
+        let meniscus = |i: usize| {
+            let (s, law) = (tp.state.saturation[i], tp.law[i].as_ref());
+            forces::Meniscus {
+                saturation: s,
+                pc: tp.p_air - tp.state.pressure[i],
+                ds_dp: law.map_or(0.0, |l| l.ds_dp(s)),
+                pc_full: law.map_or(0.0, |l| l.pc(1.0)),
+                pc_throats: pc_throats[i],
+            }
+        };
         let thr = flow.dynamic().air_entry_thresholds();
         let held = flow.dynamic().held_units(&throat_k, comm);
         let mut capped = (0u64, 0.0f64);
-        let mut unit = |u: u64| {
+        let mut load = |u: u64| {
             let i = tp.net.local(u).expect("an owned unit is in the network");
-            let (phase, s) = (tp.state.phase[i], tp.state.saturation[i]);
-            let mut p = forces::unit_pressure(phase, s, tp.state.pressure[i], tp.p_air);
+            let phase = tp.state.phase[i];
+            let mut p = forces::unit_pressure(law, phase, tp.state.pressure[i], tp.p_air, &meniscus(i));
             // Water held in a saturated cluster that touches neither a reservoir nor an interface
             // (its throats closed, or towards drained units) is water the flow cannot move; its
             // pressure is the one it was left with, which the menisci bound at the unit's own
@@ -320,25 +346,44 @@ impl CoupledStage {
                 }
             }
             match tp.role[i] {
-                Role::Closed => (tp.p_air, 0.0, 0.0),
+                Role::Closed => (tp.p_air, false),
                 // A reservoir holds its pressure whatever the grains do.
-                Role::Reservoir(_) => (p, 0.0, 0.0),
-                Role::Free => (
-                    p,
-                    tp.law[i].as_ref().map_or(0.0, |l| forces::unit_compliance(phase, s, tp.net.units[i].volume, l.ds_dp(s))),
-                    if phase == UnitPhase::Saturated && cond[i] > 0.0 { 1.0 / cond[i] } else { 0.0 },
-                ),
+                Role::Reservoir(_) => (p, false),
+                Role::Free => (p, phase != UnitPhase::Drained),
             }
         };
-        let ff = forces::on_cells(
+        let mut ff = forces::on_cells(
             cells.iter().map(|(c, u)| {
-                let (p, k, r) = unit(*u);
-                (*c, *u, p, k, r)
+                let (p, estimate) = load(*u);
+                (*c, *u, p, estimate)
             }),
             &flow.pores.points,
             flow.pores.assembly.ids,
         )
         .map_err(setup)?;
+        // The drag through the flow (§12.5): q = L^{-1} S over the saturated units the flow moves.
+        // A saturated unit in a held cluster (no reservoir, no interface: L is singular there)
+        // takes its own throats alone, q = S / g (its water cannot leave through the flow at all;
+        // the menisci bound its pressure instead).
+        let sums = forces::unit_area_sums(&ff.area_vectors);
+        let n = tp.net.n_owned();
+        let s: Vec<f64> = (0..n).map(|i| sums.get(&tp.net.gid(i)).copied().unwrap_or(0.0)).collect();
+        let q = flow.dynamic().drag_potentials(&throat_k, &s, comm).map_err(|e| SimError::Setup(format!("fluid forces: the drag through the flow: {e}")))?;
+        ff.add_estimates(|u| {
+            let i = tp.net.local(u).expect("an owned unit is in the network");
+            let phase = tp.state.phase[i];
+            let compliance = forces::unit_compliance(law, phase, tp.net.units[i].volume, &meniscus(i));
+            let drag = if phase != UnitPhase::Saturated {
+                0.0
+            } else if q[i] > 0.0 {
+                q[i]
+            } else if cond[i] > 0.0 {
+                s[i] / cond[i]
+            } else {
+                0.0
+            };
+            (compliance, drag)
+        });
         // A unit of several cells is counted once per cell here: the count is of cells.
         let mut c = [capped.0];
         comm.sum_u64_in_place(&mut c);
@@ -350,7 +395,8 @@ impl CoupledStage {
         let g = &sim.grains;
         // The force of the units at the start of the interval comes from the grains' motion over
         // the last one (the squeezed water's drag) and from where they are (the menisci's
-        // stiffness). The drag is linearised about the grain's velocity v0 now: F0 + c_f (v0 - v),
+        // stiffness). The drag is linearised about the grain's mean velocity v0 over the last
+        // interval, the motion those pressures answered: F0 + c_f (v0 - v),
         // with -c_f v implicit in the DEM, stable however overdamped the grain (c_f dt / m >> 1,
         // §12.5). The stiffness k_f stays explicit over the interval: it needs the interval below
         // max(c_f, 2 sqrt(m k_f)) / k_f (the overdamped and the inertial limits).
@@ -365,7 +411,10 @@ impl CoupledStage {
                     bounds[1] = bounds[1].max(-stable_held_interval(k, c, m));
                 }
                 bounds[2] = bounds[2].max(c / (2.0 * m));
-                let v = g.vel[i];
+                // The motion the pressures answered: the mean over the last interval (the
+                // velocity at its end carries the contacts' vibrations, which a large c_f would
+                // hold over the whole next interval).
+                let v = self.mean_velocity.get(&g.id[i]).copied().unwrap_or(g.vel[i]);
                 (g.id[i], [f[0] + f[3] + c * v.x, f[1] + f[4] + c * v.y, f[2] + f[5] + c * v.z, c])
             })
             .collect();
@@ -425,6 +474,7 @@ impl CoupledStage {
         }
         if let Some(start) = start {
             let g = &sim.grains;
+            self.mean_velocity = (0..g.owned).filter_map(|i| start.get(&g.id[i]).map(|x0| (g.id[i], (g.pos[i] - x0) / self.interval))).collect();
             let mut worst = [0.0f64, 0.0];
             for i in 0..g.owned {
                 if let Some(x0) = start.get(&g.id[i]) {
@@ -728,6 +778,9 @@ impl CoupledStage {
     ) -> Result<crate::io::checkpoint::FlowBlock, SimError> {
         let mut b = if live {
             self.rebuild_at_rest(sim, flow, comm)?;
+            // A restart has no mean velocities of the last interval: the run continues without
+            // them too (its next interval linearises the drag about the grains' velocities).
+            self.mean_velocity.clear();
             flow.checkpoint_block(comm)
         } else {
             let r = Self::remap_at_rest(sim, flow, comm)?;
@@ -760,6 +813,7 @@ impl CoupledStage {
             cell_unit: Vec::new(),
             cell_sink: Vec::new(),
             pending: None,
+            mean_velocity: FxHashMap::default(),
             absorbed_by_grains: self.absorbed_by_grains.clone(),
             end_reason: self.end_reason.clone(),
             ..*self

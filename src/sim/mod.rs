@@ -848,7 +848,7 @@ impl Simulation {
     fn saturated_fluid_forces(state: &crate::pore::PoreState, sol: &crate::flow::SaturatedFlow, comm: &Comm) -> Result<crate::flow::forces::FluidTotals, SimError> {
         let a = &state.assembly;
         let first = a.units.first().filter(|_| a.owned_units > 0).map_or(0, |u| u.gid);
-        let cells = state.cells_of_owned_units().map(|(c, u)| (c, u, sol.pressure[(u - first) as usize], 0.0, 0.0));
+        let cells = state.cells_of_owned_units().map(|(c, u)| (c, u, sol.pressure[(u - first) as usize], false));
         let ff = crate::flow::forces::on_cells(cells, &state.points, a.ids).map_err(|e| SimError::Setup(e.to_string()))?;
         Ok(crate::flow::forces::FluidTotals::of(&ff, comm))
     }
