@@ -342,7 +342,11 @@ impl DynamicFlow {
         let n = net.n_owned();
         let sliver = vec![false; net.units.len()];
         let (fixed, _) = self.fixed_units(k, &sliver, comm);
-        let moved: Vec<bool> = (0..net.units.len()).map(|i| !fixed[i] && self.tp.role[i] == Role::Free && st.phase[i] == UnitPhase::Saturated).collect();
+        // Decided by each unit's owner and shared with the halo, so that both ends of a throat
+        // between two ranks agree (the matrix is symmetric).
+        let mut moved: Vec<f64> = (0..net.units.len()).map(|i| (i < n && !fixed[i] && self.tp.role[i] == Role::Free && st.phase[i] == UnitPhase::Saturated) as u8 as f64).collect();
+        net.refresh_halo(&mut moved, 1, comm);
+        let moved: Vec<bool> = moved.iter().map(|&m| m != 0.0).collect();
         let mut rows = [(0..n).filter(|&i| moved[i]).count() as u64];
         comm.sum_u64_in_place(&mut rows);
         if rows[0] == 0 {

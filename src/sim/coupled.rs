@@ -298,12 +298,7 @@ impl CoupledStage {
                 cond[i] += k;
             }
         }
-        // A saturated unit next to air holds its water's pressure by menisci in its throats: no
-        // more suction than the capillary pressure at which air enters it (the flow invades it
-        // there, §9.5), no more pressure than the air's (water pushed past p_air bulges into the
-        // air next to it). The flow's water pressure in a squeezed unit cut off by air has no such
-        // bound (its throats to the drained units carry nothing, §9.4), so the grains feel it
-        // within these bounds (§12.5).
+        // A unit with an interface as the law of its pressure sees it (§12.4).
         let mut pc_throats = vec![0.0f64; tp.net.units.len()];
         for (th, e) in tp.net.throats.iter().zip(&tp.net.ends) {
             for &i in e {
@@ -311,15 +306,21 @@ impl CoupledStage {
             }
         }
         let meniscus = |i: usize| {
-            let (s, law) = (tp.state.saturation[i], tp.law[i].as_ref());
+            let (s, pcs) = (tp.state.saturation[i], tp.law[i].as_ref());
             forces::Meniscus {
                 saturation: s,
                 pc: tp.p_air - tp.state.pressure[i],
-                ds_dp: law.map_or(0.0, |l| l.ds_dp(s)),
-                pc_full: law.map_or(0.0, |l| l.pc(1.0)),
+                ds_dp: pcs.map_or(0.0, |l| l.ds_dp(s)),
+                pc_full: pcs.map_or(0.0, |l| l.pc(1.0)),
                 pc_throats: pc_throats[i],
             }
         };
+        // A saturated unit next to air holds its water's pressure by menisci in its throats: no
+        // more suction than the capillary pressure at which air enters it (the flow invades it
+        // there, §9.5), no more pressure than the air's (water pushed past p_air bulges into the
+        // air next to it). The flow's water pressure in a squeezed unit cut off by air has no such
+        // bound (its throats to the drained units carry nothing, §9.4), so the grains feel it
+        // within these bounds (§12.5).
         let thr = flow.dynamic().air_entry_thresholds();
         let held = flow.dynamic().held_units(&throat_k, comm);
         let mut capped = (0u64, 0.0f64);
@@ -474,6 +475,11 @@ impl CoupledStage {
         }
         if let Some(start) = start {
             let g = &sim.grains;
+            // A grain that moved into this rank's slab over the interval started on a neighbour's.
+            let mut mine: Vec<(u64, [f64; 3])> = start.iter().map(|(&id, x)| (id, [x.x, x.y, x.z])).collect();
+            mine.sort_unstable_by_key(|e| e.0);
+            let start: FxHashMap<u64, nalgebra::Vector3<f64>> =
+                coupling::share_with_neighbours(&mine, comm).into_iter().map(|(id, x)| (id, nalgebra::Vector3::from(x))).collect();
             self.mean_velocity = (0..g.owned).filter_map(|i| start.get(&g.id[i]).map(|x0| (g.id[i], (g.pos[i] - x0) / self.interval))).collect();
             let mut worst = [0.0f64, 0.0];
             for i in 0..g.owned {
