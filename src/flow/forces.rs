@@ -142,9 +142,9 @@ pub type CellLoad<'a> = (&'a CellRec, u64, f64, bool);
 ///
 /// For the estimates (§12.5) it keeps, per (grain j, unit u) of the units asked for, the area
 /// vector a_{j,u}: the sum of the weighted facet area vectors A_f w_j n_f of u's cells at j (facets
-/// between two cells of u cancel). By virtual work, moving j by dx changes u's void by
-/// -a_{j,u}·dx, so u's pressure p_u gives j the force p_u a_{j,u}, and its response to the grains'
-/// motion gives them the stiffness and drag blocks of [`FluidForces::add_estimates`].
+/// between two cells of u cancel). u's pressure p_u gives j the force p_u a_{j,u}, so by virtual
+/// work moving j by dx changes u's void by a_{j,u}·dx, and u's response to the grains' motion
+/// gives them the stiffness and drag blocks of [`FluidForces::add_estimates`].
 pub fn on_cells<'a>(cells: impl Iterator<Item = CellLoad<'a>>, points: &PointSet, ids: IdSpace) -> Result<FluidForces, ForceError> {
     let pos = |gid: u64| -> Result<Vector3<f64>, ForceError> {
         let k = points.gid.binary_search(&gid).map_err(|_| ForceError::MissingPoint { gid })?;
@@ -255,9 +255,9 @@ pub fn unit_area_sums(area_vectors: &[((u64, u64), [f64; 3])]) -> FxHashMap<u64,
 ///
 /// A unit of compliance K_u adds the blocks K_u a_{j,u} a_{k,u}^T, whose block row sum at j is
 /// at most K_u |a_{j,u}| S_u. The drag couples the units through the flow: the grains' velocities
-/// v change the saturated units' voids by -A v, the water leaves through L p = A v (L the
-/// conductance matrix of the saturated units, every other unit's pressure held), and the grains
-/// feel A^T p = A^T L^{-1} A v. L is an M-matrix, so L^{-1} >= 0 entrywise, and the block row sum
+/// v change the saturated units' voids at the rates A v, the water comes in through L p = -A v (L
+/// the conductance matrix of the saturated units, every other unit's pressure held), and the
+/// grains feel A^T p = -A^T L^{-1} A v. L is an M-matrix, so L^{-1} >= 0 entrywise, and the block row sum
 /// of A^T L^{-1} A at j is at most Σ_u |a_{j,u}| q_u with q = L^{-1} S
 /// ([`crate::flow::DynamicFlow::drag_potentials`]). By the block Gershgorin theorem the diagonal D
 /// of these sums bounds the whole matrix C, D ⪰ C: a scheme implicit in D is stable for every mode
