@@ -235,6 +235,25 @@ fn the_suction_pulls_scene_4_together() {
     assert!((q - q0).abs() < 0.02 * q0, "absorption {q} against {q0}");
     assert!(h < 0.99 * h0, "bed with the forces {h} m, without {h0} m");
     assert!(n < n0 - 0.005, "porosity with the forces {n}, without {n0}");
+    // The same scene with the forces on 2 ranks, through its flow snapshots: with the series rows
+    // written by rank 0 alone, this run stopped at 1.64 ms in HDF5 (H5Gcreate2: MPI_Bcast failed,
+    // MPI_ERR_TRUNCATE) at the group of its second snapshot (docs/results.md, "1 and 2 ranks").
+    // The ranks part at an air entry (round-off), so the figures agree to 1e-2 only.
+    let case = dir.path().join("run4-forces.toml");
+    let out = dir.path().join("run4-forces-2");
+    let Some((ok, _, err)) = common::mpirun(2, &[case.to_str().unwrap(), "--out", out.to_str().unwrap()]) else {
+        return;
+    };
+    assert!(ok, "{err}");
+    let s = coupled_bed::summary(&out);
+    coupled_bed::check_balances(&s);
+    let get = |k: &str| s[k].as_f64().unwrap();
+    let (q2, h2) = (get("final_absorption_ratio"), get("bed_height_final_m"));
+    println!("2 ranks: absorption {q2:.4} g/g, bed {h2:.4e} m");
+    assert!((q2 - q).abs() < 1e-2 * q && (h2 - h).abs() < 1e-2 * h, "2 ranks: {q2}, {h2} against {q}, {h}");
+    let file = hdf5::File::open(out.join("run4-forces.h5")).unwrap();
+    let snaps = file.group("flow_snapshots").unwrap().member_names().unwrap().len();
+    assert!(snaps >= 2, "{snaps} flow snapshots");
 }
 
 /// One grain in free space under an external force F with the drag coefficient c, stepped with

@@ -161,8 +161,12 @@ impl RunFile {
     }
 
     /// Appends one row to the time-series group `group` (`/group/COLUMN`, one dataset per column,
-    /// created at the first row: 1-D for scalars, n x k for vectors of k values). Rank 0 writes the
-    /// data; all ranks extend the datasets, with the same row. Collective.
+    /// created at the first row: 1-D for scalars, n x k for vectors of k values). Every rank extends
+    /// the datasets and writes rank 0's row. Collective.
+    ///
+    /// Every rank writes. Written by rank 0 alone, a 2-rank run stopped in a later H5Gcreate2 with
+    /// MPI_ERR_TRUNCATE (docs/results.md, "1 and 2 ranks"); most likely the write brought the chunk
+    /// index into rank 0's metadata cache only, where parallel HDF5 needs the ranks' caches to agree.
     pub fn append_row(&mut self, group: &str, row: &[(&str, Cell)], comm: &Comm) -> Result<(), IoError> {
         let h = self.err();
         let n = self.series.get(group).copied().unwrap_or(0);
@@ -170,12 +174,31 @@ impl RunFile {
             Ok(g) => g,
             Err(_) => self.file.create_group(group).map_err(&h)?,
         };
+        // Rank 0's values, bit for bit (an integer travels as the bits of an f64).
+        let mut flat: Vec<f64> = Vec::new();
+        for (_, cell) in row {
+            match *cell {
+                Cell::F64(v) => flat.push(v),
+                Cell::U64(v) => flat.push(f64::from_bits(v)),
+                Cell::Vec(v) => flat.extend_from_slice(v),
+            }
+        }
+        comm.broadcast_f64(&mut flat);
+        let mut at = 0;
         for (name, cell) in row {
             let existing = grp.dataset(name).ok();
             match *cell {
-                Cell::F64(v) => append_scalar(&grp, existing, name, n, v, comm, &h)?,
-                Cell::U64(v) => append_scalar(&grp, existing, name, n, v, comm, &h)?,
+                Cell::F64(_) => {
+                    append_scalar(&grp, existing, name, n, flat[at], &h)?;
+                    at += 1;
+                }
+                Cell::U64(_) => {
+                    append_scalar(&grp, existing, name, n, flat[at].to_bits(), &h)?;
+                    at += 1;
+                }
                 Cell::Vec(v) => {
+                    let v = &flat[at..at + v.len()];
+                    at += v.len();
                     let w = v.len();
                     let ds = match existing {
                         Some(d) => d,
@@ -191,10 +214,8 @@ impl RunFile {
                         }
                     };
                     ds.resize((n + 1, w)).map_err(&h)?;
-                    if comm.is_root() {
-                        let a = Array2::from_shape_vec((1, w), v.to_vec()).expect("row shape");
-                        ds.write_slice(&a, s![n..n + 1, ..]).map_err(&h)?;
-                    }
+                    let a = Array2::from_shape_vec((1, w), v.to_vec()).expect("row shape");
+                    ds.write_slice(&a, s![n..n + 1, ..]).map_err(&h)?;
                 }
             }
         }
@@ -365,14 +386,13 @@ impl RunFile {
 }
 
 /// Appends value `v` as row `n` of the 1-D series dataset `name` of `grp` (created if `existing` is
-/// `None`); rank 0 writes, every rank extends. Collective.
+/// `None`); every rank extends it and writes `v`, the same on every rank. Collective.
 fn append_scalar<T: hdf5::H5Type + Copy>(
     grp: &hdf5::Group,
     existing: Option<hdf5::Dataset>,
     name: &str,
     n: usize,
     v: T,
-    comm: &Comm,
     h: &impl Fn(hdf5::Error) -> IoError,
 ) -> Result<(), IoError> {
     let ds = match existing {
@@ -384,9 +404,7 @@ fn append_scalar<T: hdf5::H5Type + Copy>(
         }
     };
     ds.resize(n + 1).map_err(h)?;
-    if comm.is_root() {
-        ds.write_slice(&[v], n..n + 1).map_err(h)?;
-    }
+    ds.write_slice(&[v], n..n + 1).map_err(h)?;
     Ok(())
 }
 
