@@ -332,19 +332,18 @@ impl DynamicFlow {
     /// whose cluster reaches a reservoir or an interface unit), with every other unit's pressure
     /// held: over an instant, an interface unit's pressure is that of its saturation, a
     /// reservoir's its own. `s` \[m^2\] is per owned unit (the sums S_u of its grains' area
-    /// vectors). A unit outside L gets 0. L is an M-matrix, so L^{-1} >= 0 entrywise: the grains'
+    /// vectors); `held` are the units of [`Self::held_units`] (the saturated ones outside L). A unit
+    /// outside L gets 0. L is an M-matrix, so L^{-1} >= 0 entrywise: the grains'
     /// drag through the flow, A^T L^{-1} A, has block row sums of at most Σ_u |a_{j,u}| q_u.
     /// One solve of its own per call (a new AMG setup: the result does not depend on earlier
     /// calls, so a restart repeats it; collective).
-    pub fn drag_potentials(&self, k: &[f64], s: &[f64], comm: &Comm) -> Result<Vec<f64>, FlowError> {
+    pub fn drag_potentials(&self, k: &[f64], held: &[bool], s: &[f64], comm: &Comm) -> Result<Vec<f64>, FlowError> {
         let net = &self.tp.net;
         let st = &self.tp.state;
         let n = net.n_owned();
-        let sliver = vec![false; net.units.len()];
-        let (fixed, _) = self.fixed_units(k, &sliver, comm);
         // Decided by each unit's owner and shared with the halo, so that both ends of a throat
         // between two ranks agree (the matrix is symmetric).
-        let mut moved: Vec<f64> = (0..net.units.len()).map(|i| (i < n && !fixed[i] && self.tp.role[i] == Role::Free && st.phase[i] == UnitPhase::Saturated) as u8 as f64).collect();
+        let mut moved: Vec<f64> = (0..net.units.len()).map(|i| (i < n && !held[i] && self.tp.role[i] == Role::Free && st.phase[i] == UnitPhase::Saturated) as u8 as f64).collect();
         net.refresh_halo(&mut moved, 1, comm);
         let moved: Vec<bool> = moved.iter().map(|&m| m != 0.0).collect();
         let mut rows = [(0..n).filter(|&i| moved[i]).count() as u64];

@@ -251,7 +251,8 @@ pub fn unit_area_sums(area_vectors: &[((u64, u64), [f64; 3])]) -> FxHashMap<u64,
 
 /// The block row sums of the stiffness and drag matrices over the grains (§12.5), one row per
 /// (grain j, unit u) of `area_vectors` (sorted): |a_{j,u}| S_u K_u \[N/m\] and |a_{j,u}| q_u
-/// \[N s/m\], with `coefficients(u)` = (K_u \[Pa/m^3\], q_u \[Pa s/m\]).
+/// \[N s/m\], with `sums` the S_u of [`unit_area_sums`] and `coefficients(u)` = (K_u \[Pa/m^3\],
+/// q_u \[Pa s/m\]).
 ///
 /// A unit of compliance K_u adds the blocks K_u a_{j,u} a_{k,u}^T, whose block row sum at j is
 /// at most K_u |a_{j,u}| S_u. The drag couples the units through the flow: the grains' velocities
@@ -263,8 +264,7 @@ pub fn unit_area_sums(area_vectors: &[((u64, u64), [f64; 3])]) -> FxHashMap<u64,
 /// of these sums bounds the whole matrix C, D ⪰ C: a scheme implicit in D is stable for every mode
 /// of C, the squeeze of the whole bed too. q_u = S_u / g_u, with g_u the unit's own conductance,
 /// bounds the blocks of one unit only (L replaced by its diagonal).
-pub fn row_sum_bounds(area_vectors: &[((u64, u64), [f64; 3])], coefficients: impl Fn(u64) -> (f64, f64)) -> Vec<(u64, f64, f64)> {
-    let sums = unit_area_sums(area_vectors);
+pub fn row_sum_bounds(area_vectors: &[((u64, u64), [f64; 3])], sums: &FxHashMap<u64, f64>, coefficients: impl Fn(u64) -> (f64, f64)) -> Vec<(u64, f64, f64)> {
     area_vectors
         .iter()
         .map(|((grain, unit), a)| {
@@ -277,10 +277,10 @@ pub fn row_sum_bounds(area_vectors: &[((u64, u64), [f64; 3])], coefficients: imp
 
 impl FluidForces {
     /// Adds the stiffness and drag estimates (values 6 and 7 of [`FluidForces::grains`]) of the
-    /// units whose area vectors were kept, with `coefficients(u)` = (K_u \[Pa/m^3\], q_u \[Pa s/m\])
-    /// of [`row_sum_bounds`].
-    pub fn add_estimates(&mut self, coefficients: impl Fn(u64) -> (f64, f64)) {
-        for (grain, k, c) in row_sum_bounds(&self.area_vectors, coefficients) {
+    /// units whose area vectors were kept, with their sums S_u ([`unit_area_sums`]) and
+    /// `coefficients(u)` = (K_u \[Pa/m^3\], q_u \[Pa s/m\]) of [`row_sum_bounds`].
+    pub fn add_estimates(&mut self, sums: &FxHashMap<u64, f64>, coefficients: impl Fn(u64) -> (f64, f64)) {
+        for (grain, k, c) in row_sum_bounds(&self.area_vectors, sums, coefficients) {
             let at = self.grains.binary_search_by_key(&grain, |e| e.0).expect("a grain with an area vector has a force entry");
             self.grains[at].1[6] += k;
             self.grains[at].1[7] += c;
@@ -395,8 +395,8 @@ mod tests {
             }
             d
         };
-        let through_flow = diag_of(row_sum_bounds(&av, |u| (0.0, q[u as usize])));
-        let own = diag_of(row_sum_bounds(&av, |u| (0.0, s[u as usize] / l[(u as usize, u as usize)])));
+        let through_flow = diag_of(row_sum_bounds(&av, &sums, |u| (0.0, q[u as usize])));
+        let own = diag_of(row_sum_bounds(&av, &sums, |u| (0.0, s[u as usize] / l[(u as usize, u as usize)])));
         let least = |diag: &[f64]| {
             let d = DMatrix::<f64>::from_fn(3 * n, 3 * n, |x, y| if x == y { diag[x / 3] } else { 0.0 });
             (d - &c).symmetric_eigen().eigenvalues.min()

@@ -369,8 +369,8 @@ impl CoupledStage {
         let sums = forces::unit_area_sums(&ff.area_vectors);
         let n = tp.net.n_owned();
         let s: Vec<f64> = (0..n).map(|i| sums.get(&tp.net.gid(i)).copied().unwrap_or(0.0)).collect();
-        let q = flow.dynamic().drag_potentials(&throat_k, &s, comm).map_err(|e| SimError::Setup(format!("fluid forces: the drag through the flow: {e}")))?;
-        ff.add_estimates(|u| {
+        let q = flow.dynamic().drag_potentials(&throat_k, &held, &s, comm).map_err(|e| SimError::Setup(format!("fluid forces: the drag through the flow: {e}")))?;
+        ff.add_estimates(&sums, |u| {
             let i = tp.net.local(u).expect("an owned unit is in the network");
             let phase = tp.state.phase[i];
             let compliance = forces::unit_compliance(law, phase, tp.net.units[i].volume, &meniscus(i));
