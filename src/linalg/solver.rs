@@ -392,12 +392,30 @@ impl Solver {
         &s.part != part || s.solves >= r.max_solves || s.last as f64 > r.iteration_growth * s.baseline.max(MIN_BASELINE) as f64
     }
 
+    /// `r`, taken by every rank alike: hypre's error flag is per process, so a call that fails on
+    /// one rank alone would send that rank down the error path (a shorter flow step, a new
+    /// attempt) while the others go on into the solve's collectives, and the run hangs. A 2-rank
+    /// run of scene #4 with the fluid forces hung so, rank 0 in PCG's inner product and rank 1 in
+    /// the next attempt's exchange. Every rank fails if any did (collective).
+    fn agreed<T>(&self, call: &'static str, r: Result<T, LinalgError>) -> Result<T, LinalgError> {
+        let mut failed = [r.is_err() as u64];
+        self.ctx.max_u64(&mut failed);
+        match r {
+            Ok(_) if failed[0] != 0 => Err(LinalgError::Hypre { call, code: 0, description: "failed on another rank".into() }),
+            r => r,
+        }
+    }
+
     fn new_setup(&mut self, a: &DistMatrix, b: &DistVector, x: &DistVector) -> Result<f64, LinalgError> {
         self.setup = None;
         let t = Instant::now();
-        let amg = Amg::new(&self.settings.amg)?;
-        let krylov = Krylov::new(&self.ctx, &self.settings, &amg)?;
-        krylov.setup(a, b, x)?;
+        let built = (|| {
+            let amg = Amg::new(&self.settings.amg)?;
+            let krylov = Krylov::new(&self.ctx, &self.settings, &amg)?;
+            krylov.setup(a, b, x)?;
+            Ok((amg, krylov))
+        })();
+        let (amg, krylov) = self.agreed("Krylov and AMG setup", built)?;
         self.setup = Some(Setup { krylov, _amg: amg, part: a.partition().clone(), solves: 0, baseline: 0, last: 0 });
         Ok(t.elapsed().as_secs_f64())
     }
@@ -413,7 +431,7 @@ impl Solver {
             setup_time_s += self.new_setup(a, b, x)?;
         }
         let (mut total, mut on_this_setup, mut restarts, mut tightenings) = (0u32, 0u32, 0u32, 0u32);
-        self.setup.as_ref().expect("a setup exists").krylov.set_tol(self.hypre_tol)?;
+        self.agreed("Krylov set tolerance", self.setup.as_ref().expect("a setup exists").krylov.set_tol(self.hypre_tol))?;
         // Setups redone inside the loop are timed as setup, not as solve.
         let mut setup_in_loop = 0.0;
         let t = Instant::now();
@@ -429,7 +447,7 @@ impl Solver {
                 // SAFETY: no arguments; the flag was read above.
                 unsafe { h::HYPRE_ClearAllErrors() };
             }
-            let iterations = s.krylov.iterations()?;
+            let iterations = self.agreed("Krylov iteration count", s.krylov.iterations())?;
             let hypre_res = s.krylov.hypre_residual();
             total += iterations;
             on_this_setup += iterations;
@@ -467,7 +485,7 @@ impl Solver {
                 // shortfall and go on from the present iterate.
                 tightenings += 1;
                 self.hypre_tol = (self.hypre_tol * (0.5 * tol / rel).max(1e-4)).max(1e-300);
-                self.setup.as_ref().expect("a setup exists").krylov.set_tol(self.hypre_tol)?;
+                self.agreed("Krylov set tolerance", self.setup.as_ref().expect("a setup exists").krylov.set_tol(self.hypre_tol))?;
                 continue;
             }
             if reused {
@@ -475,7 +493,7 @@ impl Solver {
                 let st = self.new_setup(a, b, x)?;
                 setup_time_s += st;
                 setup_in_loop += st;
-                self.setup.as_ref().expect("a setup exists").krylov.set_tol(self.hypre_tol)?;
+                self.agreed("Krylov set tolerance", self.setup.as_ref().expect("a setup exists").krylov.set_tol(self.hypre_tol))?;
                 reused = false;
                 on_this_setup = 0;
                 continue;
