@@ -89,6 +89,7 @@ fn each_bad_value_is_refused_with_key_value_and_range() {
         ("[grains]\ncount = 50\n[dem]\ndamping = { model = \"viscous\", restitution = 1.2 }\n", &["dem.damping.restitution", "1.2"]),
         ("[grains]\ncount = 50\n[dem]\ndamping = { model = \"sticky\" }\n", &["unknown variant", "sticky"]),
         ("[grains]\ncount = 50\n[forces]\nfluid = true\ninterface = \"bishop\"\n", &["forces.interface", "bishop", "water", "wetted", "full"]),
+        ("[grains]\ncount = 50\n[forces]\ndem_step_halvings = 21\n", &["forces.dem_step_halvings", "21", "[0, 20]"]),
         ("[grains]\ncount = 50\n[box.walls]\nz_max = { mode = \"servo\", stress = -10.0 }\n", &["box.walls.z_max.stress", "-10"]),
         ("[grains]\ncount = 50\n[box.walls]\nz_max = { mode = \"servo\", stres = 10.0 }\n", &["stres"]),
         ("[grains]\ncount = 50\n[protocol.procedure]\nkind = \"compaction\"\n", &["protocol.procedure.kind", "servo"]),

@@ -141,7 +141,7 @@ fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
 }
 
 #[test]
-fn a_bed_that_rebuilds_keeps_its_grains_and_soft_beads_stop_with_a_clear_error() {
+fn a_bed_that_rebuilds_keeps_its_grains_and_soft_beads_halve_the_dem_step_then_stop_with_a_clear_error() {
     // This bed rebuilds its triangulation at nearly every interval. With the remap that keeps void
     // and water per region of changed cells (docs/method.md §10.4) no rebuild makes a squeeze the
     // grains did not, and at 1 MPa no grain moves a radius in an interval over 1 ms; before it, a
@@ -157,21 +157,48 @@ fn a_bed_that_rebuilds_keeps_its_grains_and_soft_beads_stop_with_a_clear_error()
     assert!(s["retriangulations"].as_u64().unwrap() > 5);
     assert!(moved < 1.0, "{moved}");
     // The paper's 10 kPa beads: the menisci's stiffness, bounded over all the modes of the bed
-    // (§12.5: the block row sums), needs an interval shorter than one DEM step, and the run stops
-    // with the error that says so and names `dem.time_step_safety`. (With the per-grain traces it
-    // ran on until the suction closed throats, squeezed units answered one interval late with 1e6
-    // Pa, and a grain was thrown or pushed through a wall, §12.6: errors of their own.)
+    // (§12.5: the block row sums), needs an interval shorter than one DEM step. With no halving of
+    // the DEM step allowed, the run stops with the error that says so and names both keys. (With
+    // the per-grain traces it ran on until the suction closed throats, squeezed units answered one
+    // interval late with 1e6 Pa, and a grain was thrown or pushed through a wall, §12.6: errors of
+    // their own.)
+    let soft_text = std::fs::read_to_string(&case).unwrap().replace("young_modulus = 1e6", "young_modulus = 10e3");
     let soft = dir.path().join("soft.toml");
-    std::fs::write(&soft, std::fs::read_to_string(&case).unwrap().replace("young_modulus = 1e6", "young_modulus = 10e3")).unwrap();
+    std::fs::write(&soft, soft_text.replace("fluid = true\n", "fluid = true\ndem_step_halvings = 0\n")).unwrap();
     let (ok, _, err) = common::run_bin(&[soft.to_str().unwrap(), "--out", dir.path().join("soft").to_str().unwrap()]);
     println!("{}", err.lines().last().unwrap_or(""));
     assert!(!ok);
-    assert!(err.contains("fluid forces:") && err.contains("dem.time_step_safety") && err.contains("§12.5"), "{err}");
+    assert!(
+        err.contains("fluid forces:") && err.contains("forces.dem_step_halvings = 0") && err.contains("dem.time_step_safety") && err.contains("§12.5"),
+        "{err}"
+    );
     // Its summary.json keeps the forces' run maxima up to the stop: the interval bound it broke.
     let s = coupled_bed::summary(&dir.path().join("soft"));
     assert_eq!(s["end"], "error");
     assert_eq!(s["fluid_forces"], true);
     assert!(s["fluid_stiffness_interval_ratio_max"].as_f64().unwrap() > 1.0, "{s}");
+    assert_eq!(s["fluid_dem_step_shortened_intervals"], 0);
+    // With the default halvings the intervals that need it take a shorter DEM step and keep below
+    // the bound, and the soft beads run on until a grain's contacts overlap beyond the pore
+    // geometry: pushed through a wall (§12.6), its own clear error, naming the grain and the wall.
+    std::fs::write(&soft, &soft_text).unwrap();
+    let (ok, _, err) = common::run_bin(&[soft.to_str().unwrap(), "--out", dir.path().join("soft-halved").to_str().unwrap()]);
+    println!("{}", err.lines().last().unwrap_or(""));
+    assert!(!ok);
+    assert!(err.contains("fluid forces: the pore pressures pushed grain") && err.contains("through wall"), "{err}");
+    let s = coupled_bed::summary(&dir.path().join("soft-halved"));
+    let get = |k: &str| s[k].as_f64().unwrap();
+    println!(
+        "10 kPa, halved: {} intervals of {} halved, DEM step down to {:.3e} of {:.3e} s, interval ratio up to {:.3}",
+        s["fluid_dem_step_shortened_intervals"],
+        s["coupled_intervals"],
+        get("fluid_dem_step_min_s"),
+        get("time_step_s"),
+        get("fluid_stiffness_interval_ratio_max")
+    );
+    assert!(s["fluid_dem_step_shortened_intervals"].as_u64().unwrap() > 0, "{s}");
+    assert!(get("fluid_dem_step_min_s") < 0.75 * get("time_step_s"), "{s}");
+    assert!(get("fluid_stiffness_interval_ratio_max") <= 0.5 * (1.0 + 1e-12), "{s}");
 }
 
 /// `cases/table1/NAME.toml` on a 400-grain dry packing of the protocol of `cases/dry-packing.toml`,

@@ -48,7 +48,7 @@ pub struct Case {
 
 /// Forces of the fluids on the skeleton (`docs/method.md` §12): the pore pressures on the grains'
 /// sections and the throats' drag, `flow::forces`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ForcesSection {
     /// Whether the fluids push on the grains: in a coupled swelling scene the forces act in the
@@ -59,6 +59,17 @@ pub struct ForcesSection {
     /// What the fluids of a unit with an interface press on its grains with (docs/method.md
     /// §12.4). Default `"water"`.
     pub interface: InterfacePressure,
+    /// In a coupled scene, how many times a coupling interval may halve the DEM step when one
+    /// step of the case's is beyond the stable interval of the menisci's stiffness held over it
+    /// (docs/method.md §12.5); beyond that the run stops with an error. 0 = stop at once.
+    /// Default 6 (a step down to 1/64 of the case's), in [0, 20].
+    pub dem_step_halvings: u32,
+}
+
+impl Default for ForcesSection {
+    fn default() -> Self {
+        Self { fluid: false, interface: InterfacePressure::default(), dem_step_halvings: 6 }
+    }
 }
 
 /// The pressure a pore unit with an air-water interface exerts on its grains (docs/method.md

@@ -488,6 +488,11 @@ impl Case {
             }
         }
 
+        if let Some(f) = &self.forces {
+            if f.dem_step_halvings > 20 {
+                return Err(bad("forces.dem_step_halvings", f.dem_step_halvings, "must be in [0, 20]"));
+            }
+        }
         if self.forces.is_some_and(|f| f.fluid) {
             let coupled = self.swelling.as_ref().is_some_and(|s| s.wetting == crate::case::Wetting::Pores);
             let saturated = self.flow.as_ref().is_some_and(|f| f.model == crate::case::FlowModel::Saturated);

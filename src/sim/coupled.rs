@@ -88,9 +88,12 @@ pub struct CoupledStage {
     /// such cell's unit (local index in the flow network).
     surfaces: Vec<GrainInCell>,
     cell_unit: Vec<usize>,
-    /// This interval: its length \[s\], its DEM steps, and the flow steps it took.
+    /// This interval: its length \[s\], its DEM steps and their length \[s\] (the case's DEM step,
+    /// or with the fluid forces that step halved where the menisci's stiffness needs it, §12.5),
+    /// and the flow steps it took.
     pub interval: f64,
     pub substeps: u64,
+    dem_step: f64,
     pub flow_steps: u32,
     /// The per-cell sinks of the interval [m^3] (cells of the owned units, in order).
     cell_sink: Vec<f64>,
@@ -142,6 +145,11 @@ pub struct CoupledStage {
     /// The most cells whose unit's pressure the menisci bound held in one interval, and the largest
     /// pressure it took off \[Pa\] (§12.5).
     fluid_capped_max: (u64, f64),
+    /// How many times an interval may halve the DEM step for the menisci's stiffness
+    /// (`forces.dem_step_halvings`), the intervals that did, and the shortest DEM step taken \[s\].
+    max_halvings: u32,
+    fluid_shortened_intervals: u64,
+    fluid_dem_step_min: f64,
 }
 
 impl CoupledStage {
@@ -154,6 +162,7 @@ impl CoupledStage {
             cell_unit: Vec::new(),
             interval: 0.0,
             substeps: 0,
+            dem_step: sim.params.dt,
             flow_steps: 0,
             cell_sink: Vec::new(),
             intervals: 0,
@@ -179,6 +188,9 @@ impl CoupledStage {
             fluid_stiffness_max: [0.0; 3],
             fluid_displacement_max: 0.0,
             fluid_capped_max: (0, 0.0),
+            max_halvings: sim.case.forces.map_or(0, |f| f.dem_step_halvings),
+            fluid_shortened_intervals: 0,
+            fluid_dem_step_min: f64::INFINITY,
         };
         if let Some(r) = &sim.restarted {
             let b = r.flow.as_ref().ok_or_else(|| setup(format!("checkpoint {} holds no flow state", r.checkpoint.display())))?;
@@ -260,13 +272,26 @@ impl CoupledStage {
             let n = if k >= 0.0 { 2f64.powi(k.min(62.0) as i32) as u64 } else { 1 };
             let n_left = ((left / dt).round() as u64).max(1);
             self.substeps = n.min(self.max_substeps).min(n_left);
-            // The menisci's stiffness, held over the interval, bounds it (§12.5).
+            self.dem_step = dt;
+            // The menisci's stiffness, held over the interval, bounds it (§12.5): fewer DEM steps,
+            // and below one, a DEM step halved (at most `forces.dem_step_halvings` times). The
+            // halvings are decided from collective figures, the same on every rank.
             if let Some(p) = &pushed {
-                while self.substeps > 1 && self.substeps as f64 * dt > FLUID_INTERVAL_SAFETY * p.stable_interval {
+                let held = FLUID_INTERVAL_SAFETY * p.stable_interval;
+                while self.substeps > 1 && self.substeps as f64 * dt > held {
                     self.substeps /= 2;
                 }
+                let mut halvings = 0;
+                while self.substeps == 1 && self.dem_step > held && halvings < self.max_halvings {
+                    self.dem_step *= 0.5;
+                    halvings += 1;
+                }
+                if halvings > 0 {
+                    self.fluid_shortened_intervals += 1;
+                }
+                self.fluid_dem_step_min = self.fluid_dem_step_min.min(self.dem_step);
             }
-            self.interval = self.substeps as f64 * dt;
+            self.interval = self.substeps as f64 * self.dem_step;
         } else {
             self.substeps = 0;
             self.interval = (dt * 2f64.powi(k.clamp(-60.0, 60.0) as i32)).min(left).max(d.settings.min_time_step);
@@ -426,16 +451,21 @@ impl CoupledStage {
     /// The fluid forces of [`CoupledStage::fluid_forces_now`] set in the DEM for the interval, and
     /// their ratios against it (collective).
     fn push_grains(&mut self, sim: &mut Simulation, p: Pushed, comm: &Comm) -> Result<(), SimError> {
-        let ratio = [p.dem_step_ratio, self.interval / p.stable_interval, self.interval * p.drag_rate];
+        let ratio = [p.dem_step_ratio * self.dem_step / sim.params.dt, self.interval / p.stable_interval, self.interval * p.drag_rate];
         for k in 0..3 {
             self.fluid_stiffness_max[k] = self.fluid_stiffness_max[k].max(ratio[k]);
         }
         if ratio[1] > 1.0 {
             return Err(setup(format!(
-                "fluid forces: one DEM step of {:.3e} s is already {:.2} times the stable interval of the menisci's stiffness, held over it \
+                "fluid forces: one DEM step of {:.3e} s (the case's {:.3e} s halved {} times, at most forces.dem_step_halvings = {}) \
+                 is still {:.2} times the stable interval of the menisci's stiffness, held over it \
                  (at most 1; docs/method.md §12.5); the grains would be thrown about by the pressures they cause. \
-                 A smaller DEM step (dem.time_step_safety) shortens the interval",
-                self.interval, ratio[1]
+                 More halvings (forces.dem_step_halvings) or a smaller DEM step (dem.time_step_safety) shorten the interval",
+                self.interval,
+                sim.params.dt,
+                (sim.params.dt / self.dem_step).log2().round(),
+                self.max_halvings,
+                ratio[1]
             )));
         }
         let near = coupling::share_with_neighbours(&p.own, comm);
@@ -460,6 +490,11 @@ impl CoupledStage {
         // With fluid forces, each grain's displacement over the interval is watched (§12.5).
         let start: Option<FxHashMap<u64, nalgebra::Vector3<f64>>> =
             self.fluid_forces.then(|| (0..sim.grains.owned).map(|i| (sim.grains.id[i], sim.grains.pos[i])).collect());
+        // The interval's DEM step (halved for the menisci, §12.5) for its steps alone: the case's
+        // step is what the checkpoints, the summary and the next interval's choice start from.
+        let case_step = sim.params.dt;
+        sim.params.dt = self.dem_step;
+        let mut stepped = Ok(());
         for k in 0..self.substeps {
             if k > 0 {
                 sim.step += 1;
@@ -470,9 +505,14 @@ impl CoupledStage {
             }
             sim.timers.add(StageId::Growth, t.elapsed().as_secs_f64());
             let t = Instant::now();
-            dem.step(sim, k + 1 == self.substeps, comm)?;
+            stepped = dem.step(sim, k + 1 == self.substeps, comm);
             sim.timers.add(StageId::Dem, t.elapsed().as_secs_f64());
+            if stepped.is_err() {
+                break;
+            }
         }
+        sim.params.dt = case_step;
+        stepped?;
         if let Some(start) = start {
             let g = &sim.grains;
             // A grain that moved into this rank's slab over the interval started on a neighbour's.
@@ -493,20 +533,34 @@ impl CoupledStage {
             // A grain pushed through a wall, by less than a radius in the interval, leaves the
             // pore geometry's box: the same cause, said as such (not as the cells' cross-check).
             let walls = &sim.walls;
+            // The first such grain by id, with the wall it crossed (id * 8 + wall, reduced by min).
             let mut out = u64::MAX;
             for i in 0..g.owned {
                 let x = [g.pos[i].x, g.pos[i].y, g.pos[i].z];
-                let beyond = (0..6).any(|k| walls.is_active(k) && if k % 2 == 0 { x[k / 2] < walls.position.0[k] } else { x[k / 2] > walls.position.0[k] });
-                if beyond {
-                    out = out.min(g.id[i]);
+                let beyond = (0..6).find(|&k| walls.is_active(k) && if k % 2 == 0 { x[k / 2] < walls.position.0[k] } else { x[k / 2] > walls.position.0[k] });
+                if let Some(k) = beyond {
+                    out = out.min(g.id[i] * 8 + k as u64);
                 }
             }
             let out = comm.min_u64(out);
             if out != u64::MAX {
+                let (id, wall) = (out / 8, (out % 8) as usize);
+                // How deep its centre is beyond the wall and how far it moved in the interval, in
+                // its radii (from its owner).
+                let mut seen = [f64::NEG_INFINITY; 2];
+                if let Some(i) = (0..g.owned).find(|&i| g.id[i] == id) {
+                    let depth = (g.pos[i][wall / 2] - walls.position.0[wall]).abs();
+                    seen = [depth / g.radius[i], start.get(&id).map_or(f64::NAN, |x0| (g.pos[i] - x0).norm() / g.radius[i])];
+                }
+                comm.max_in_place(&mut seen);
                 return Err(setup(format!(
-                    "fluid forces: the pore pressures pushed grain {out} through a wall in one coupling interval; \
+                    "fluid forces: the pore pressures pushed grain {id} through wall {} in one coupling interval \
+                     (its centre {:.2} radii beyond it, after moving {:.2} radii in the interval); \
                      the pressures lag the grains by one interval (docs/method.md §12.6: such beds need the pressure solved with the grains' motion, \
-                     not built; stiffer beads or a shorter DEM step go further)"
+                     not built; stiffer beads or a shorter DEM step go further)",
+                    crate::case::WallSet::key(wall),
+                    seen[0],
+                    seen[1]
                 )));
             }
             let mut all = [worst[0]];
@@ -956,6 +1010,8 @@ impl CoupledStage {
             s.set("fluid_displacement_ratio_max", self.fluid_displacement_max);
             s.set("fluid_pressure_held_cells_max", self.fluid_capped_max.0 as f64);
             s.set("fluid_pressure_held_excess_max_pa", self.fluid_capped_max.1);
+            s.set("fluid_dem_step_shortened_intervals", self.fluid_shortened_intervals);
+            s.set("fluid_dem_step_min_s", self.fluid_dem_step_min.min(self.dem_step));
         }
     }
 }

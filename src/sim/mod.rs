@@ -615,6 +615,7 @@ impl Simulation {
         s.set("error", e.to_string());
         s.set("steps", self.step);
         s.set("simulated_time_s", self.time);
+        s.set("time_step_s", self.params.dt);
         s.set("wall_time_s", io.started.elapsed().as_secs_f64());
         s.set("timers_s", &self.timers);
         if let Some(f) = &st.flow {
