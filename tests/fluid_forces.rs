@@ -141,7 +141,7 @@ fn coupled_bed_feels_the_suction_and_the_same_forces_on_one_and_two_ranks() {
 }
 
 #[test]
-fn a_bed_that_rebuilds_keeps_its_grains_and_soft_beads_halve_the_dem_step_then_stop_with_a_clear_error() {
+fn a_bed_that_rebuilds_keeps_its_grains_and_soft_beads_run_on_a_halved_dem_step() {
     // This bed rebuilds its triangulation at nearly every interval. With the remap that keeps void
     // and water per region of changed cells (docs/method.md §10.4) no rebuild makes a squeeze the
     // grains did not, and at 1 MPa no grain moves a radius in an interval over 1 ms; before it, a
@@ -179,26 +179,27 @@ fn a_bed_that_rebuilds_keeps_its_grains_and_soft_beads_halve_the_dem_step_then_s
     assert!(s["fluid_stiffness_interval_ratio_max"].as_f64().unwrap() > 1.0, "{s}");
     assert_eq!(s["fluid_dem_step_shortened_intervals"], 0);
     // With the default halvings the intervals that need it take a shorter DEM step and keep below
-    // the bound, and the soft beads run on until a grain's contacts overlap beyond the pore
-    // geometry: pushed through a wall (§12.6), its own clear error, naming the grain and the wall.
+    // the bound, and the soft beads run their millisecond (docs/method.md §12.5).
     std::fs::write(&soft, &soft_text).unwrap();
     let (ok, _, err) = common::run_bin(&[soft.to_str().unwrap(), "--out", dir.path().join("soft-halved").to_str().unwrap()]);
     println!("{}", err.lines().last().unwrap_or(""));
-    assert!(!ok);
-    assert!(err.contains("fluid forces: the pore pressures pushed grain") && err.contains("through wall"), "{err}");
     let s = coupled_bed::summary(&dir.path().join("soft-halved"));
     let get = |k: &str| s[k].as_f64().unwrap();
     println!(
-        "10 kPa, halved: {} intervals of {} halved, DEM step down to {:.3e} of {:.3e} s, interval ratio up to {:.3}",
+        "10 kPa, halved: {} intervals of {} halved, DEM step down to {:.3e} of {:.3e} s, interval ratio up to {:.3}, largest displacement {:.3e} radii",
         s["fluid_dem_step_shortened_intervals"],
         s["coupled_intervals"],
         get("fluid_dem_step_min_s"),
         get("time_step_s"),
-        get("fluid_stiffness_interval_ratio_max")
+        get("fluid_stiffness_interval_ratio_max"),
+        get("fluid_displacement_ratio_max")
     );
+    assert!(ok, "{err}");
+    coupled_bed::check_balances(&s);
     assert!(s["fluid_dem_step_shortened_intervals"].as_u64().unwrap() > 0, "{s}");
     assert!(get("fluid_dem_step_min_s") < 0.75 * get("time_step_s"), "{s}");
     assert!(get("fluid_stiffness_interval_ratio_max") <= 0.5 * (1.0 + 1e-12), "{s}");
+    assert!(get("fluid_displacement_ratio_max") < 1.0, "{s}");
 }
 
 /// `cases/table1/NAME.toml` on a 400-grain dry packing of the protocol of `cases/dry-packing.toml`,
@@ -243,7 +244,7 @@ fn the_suction_pulls_scene_4_together() {
     // Scene #4 of Table 1 on 400 grains of 1 MPa (docs/results.md, the comparison with and
     // without the forces): over its first 2 ms, with the forces on, the suction of the pore
     // water (2500 Pa) holds the swelling bed lower and denser than the paper's model does, at the
-    // same absorbed water (0.16 g/g): -4.9 % measured. Over the whole scene the bed stands up to
+    // same absorbed water (0.16 g/g): -5.1 % measured. Over the whole scene the bed stands up to
     // 12 % lower (docs/results.md).
     let dir = tempfile::tempdir().unwrap();
     let mut figures = Vec::new();

@@ -79,9 +79,9 @@ impl Default for ForcesSection {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum InterfacePressure {
-    /// p_w, its suction no more than the largest entry pressure of the unit's throats: the water
-    /// is continuous with its wet neighbours', and meets the air in menisci across the throats
-    /// to the drained units, which hold no more than their entry pressure. Its suction falls as
+    /// p_w, its suction no more than the largest entry pressure of the unit's open throats towards
+    /// the air: the water is continuous with its wet neighbours', and meets the air in menisci
+    /// across the throats to the drained units, which hold no more than their entry pressure. Its suction falls as
     /// the unit fills: stable.
     #[default]
     Water,

@@ -78,8 +78,8 @@ pub struct Meniscus {
     pub ds_dp: f64,
     /// Its capillary pressure when full, pc(1) \[Pa\].
     pub pc_full: f64,
-    /// The largest entry pressure of its throats \[Pa\]: a meniscus spanning a throat holds no
-    /// more.
+    /// The largest entry pressure of its throats towards the air \[Pa\] ([`meniscus_bounds`]): a
+    /// meniscus spanning a throat holds no more.
     pub pc_throats: f64,
 }
 
@@ -92,6 +92,39 @@ impl Meniscus {
             InterfacePressure::Full => self.pc_full,
         }
     }
+}
+
+/// [`Meniscus::pc_throats`] of each of the `n` units of a network \[Pa\]: the largest entry pressure of its
+/// throats that can hold a meniscus, those towards the air (`airy(j)`: the neighbour j is drained
+/// or has an interface, and has a void) with a finite entry pressure. A throat that has closed
+/// (radius 0, infinite entry pressure) or leads to saturated water holds none; a unit with no such
+/// throat takes its own entry pressure `own(i)`, pc(1). Taken over every throat, closed ones
+/// included, the bound was infinite wherever swelling had closed one throat of a unit, and its
+/// nearly drained units pulled their grains with 2e4-7e4 Pa (scene #4, docs/results.md).
+pub fn meniscus_bounds(
+    n: usize,
+    throats: &[crate::pore::units::Throat],
+    ends: &[[usize; 2]],
+    airy: impl Fn(usize) -> bool,
+    own: impl Fn(usize) -> f64,
+) -> Vec<f64> {
+    let mut bound = vec![f64::NAN; n];
+    for (th, e) in throats.iter().zip(ends) {
+        if !th.entry_pressure.is_finite() {
+            continue;
+        }
+        for (i, j) in [(e[0], e[1]), (e[1], e[0])] {
+            if airy(j) {
+                bound[i] = th.entry_pressure.max(bound[i]);
+            }
+        }
+    }
+    for (i, b) in bound.iter_mut().enumerate() {
+        if b.is_nan() {
+            *b = own(i);
+        }
+    }
+    bound
 }
 
 /// The pressure the fluids exert in a unit \[Pa\]: the water pressure `p_w` when saturated, the air
@@ -350,6 +383,35 @@ mod tests {
     /// vectors). The row sums with q = L^{-1} S bound it, D - C positive semi-definite, so the
     /// implicit drag is stable for every mode; with each unit's own conductance alone (q = S / g_u,
     /// L's diagonal) they do not: the whole chain's squeeze drives its water through all of it.
+    /// Unit 0 has an interface, with throats to a drained unit (entry 3000 Pa), to a saturated
+    /// one (5000 Pa: water on both sides, no meniscus), to a drained one through a throat that
+    /// swelling closed (radius 0: infinite entry) and to a closed unit (no void: 1e102 Pa). Its
+    /// bound is the drained throat's; unit 4, whose one throat leads to saturated water, takes its
+    /// own pc(1).
+    #[test]
+    fn the_menisci_hold_in_throats_towards_the_air_and_not_in_closed_ones() {
+        let throat = |a: u64, b: u64, entry: f64| crate::pore::units::Throat {
+            units: [a, b],
+            radius: 1e-4,
+            entry_pressure: entry,
+            fluid_area: 1e-8,
+            conductance_factor: 1e-12,
+            facets: 1,
+        };
+        let throats = [throat(0, 1, 3000.0), throat(0, 2, 5000.0), throat(0, 3, f64::INFINITY), throat(0, 5, 1.383e102), throat(2, 4, 8000.0)];
+        let ends = [[0, 1], [0, 2], [0, 3], [0, 5], [2, 4]];
+        // Drained: 1, 3, 5 (5 closed); saturated: 2, 4; interface: 0.
+        let airy = |j: usize| matches!(j, 0 | 1 | 3);
+        let own = |i: usize| 100.0 * i as f64 + 1.0;
+        let b = meniscus_bounds(6, &throats, &ends, airy, own);
+        assert_eq!(b[0], 3000.0);
+        assert_eq!(b[4], 401.0);
+        // Unit 2 is saturated next to the interface unit 0: the throat between them holds a
+        // meniscus (its bound is the flow's air-entry threshold, not this one).
+        assert_eq!(b[2], 5000.0);
+        assert!(b.iter().all(|x| x.is_finite()), "{b:?}");
+    }
+
     #[test]
     fn row_sums_through_the_flow_bound_the_bed_s_drag_and_a_unit_s_own_do_not() {
         use nalgebra::{DMatrix, DVector};

@@ -62,6 +62,15 @@ const FLUID_INTERVAL_SAFETY: f64 = 0.5;
 /// the run: the pressures threw it (§12.6; the blow-ups measured threw grains 1.8 radii and more).
 const THROWN: f64 = 1.0;
 
+/// With fluid forces, the interval is cut (down to one DEM step) so that the fastest grain, at its
+/// mean velocity over the last interval, moves at most this many of its radii in it: the pore
+/// geometry and the pressures are those of the interval's start (§12.5).
+const FLUID_MOVE: f64 = 0.25;
+
+/// With fluid forces, a saturated unit whose throats pass less than this fraction of its water over
+/// an interval at its threshold pressure holds its water as a held cluster does (§12.5).
+const HELD_FRACTION: f64 = 1e-3;
+
 /// Why the triangulation was rebuilt: the kept one's staleness ([`crate::pore::Stale`]), or a
 /// checkpoint (which holds the state on a new triangulation, the one a restart builds).
 pub const REBUILD_REASONS: [&str; 6] = ["inverted", "non_regular", "grain_lost", "uncertified", "cross_check", "checkpoint"];
@@ -150,6 +159,13 @@ pub struct CoupledStage {
     max_halvings: u32,
     fluid_shortened_intervals: u64,
     fluid_dem_step_min: f64,
+    /// Per owned grain at the interval's start: the pore pressures' force F0 \[N\], c_f \[N s/m\]
+    /// and the velocity v0 \[m/s\] the drag is linearised about (held: F0 + c_f (v0 - v)).
+    fluid_held: FxHashMap<u64, [f64; 7]>,
+    /// The largest water pressure above the air's that the grains felt at the interval's start,
+    /// and over the run \[Pa\] (0 without the forces).
+    fluid_overpressure: f64,
+    fluid_overpressure_max: f64,
 }
 
 impl CoupledStage {
@@ -191,6 +207,9 @@ impl CoupledStage {
             max_halvings: sim.case.forces.map_or(0, |f| f.dem_step_halvings),
             fluid_shortened_intervals: 0,
             fluid_dem_step_min: f64::INFINITY,
+            fluid_held: FxHashMap::default(),
+            fluid_overpressure: 0.0,
+            fluid_overpressure_max: 0.0,
         };
         if let Some(r) = &sim.restarted {
             let b = r.flow.as_ref().ok_or_else(|| setup(format!("checkpoint {} holds no flow state", r.checkpoint.display())))?;
@@ -278,7 +297,7 @@ impl CoupledStage {
             // halvings are decided from collective figures, the same on every rank.
             if let Some(p) = &pushed {
                 let held = FLUID_INTERVAL_SAFETY * p.stable_interval;
-                while self.substeps > 1 && self.substeps as f64 * dt > held {
+                while self.substeps > 1 && (self.substeps as f64 * dt > held || self.substeps as f64 * dt * p.speed > FLUID_MOVE) {
                     self.substeps /= 2;
                 }
                 let mut halvings = 0;
@@ -324,12 +343,9 @@ impl CoupledStage {
             }
         }
         // A unit with an interface as the law of its pressure sees it (§12.4).
-        let mut pc_throats = vec![0.0f64; tp.net.units.len()];
-        for (th, e) in tp.net.throats.iter().zip(&tp.net.ends) {
-            for &i in e {
-                pc_throats[i] = pc_throats[i].max(th.entry_pressure);
-            }
-        }
+        let pc_throats = forces::meniscus_bounds(tp.net.units.len(), &tp.net.throats, &tp.net.ends, |j| tp.state.phase[j] != UnitPhase::Saturated && tp.role[j] != Role::Closed, |i| {
+            tp.law[i].as_ref().map_or(0.0, |l| l.pc(1.0))
+        });
         let meniscus = |i: usize| {
             let (s, pcs) = (tp.state.saturation[i], tp.law[i].as_ref());
             forces::Meniscus {
@@ -349,6 +365,9 @@ impl CoupledStage {
         let thr = flow.dynamic().air_entry_thresholds();
         let held = flow.dynamic().held_units(&throat_k, comm);
         let mut capped = (0u64, 0.0f64);
+        let mut over = 0.0f64;
+        // The interval the pressures will be held over: the last one's length, at least a DEM step.
+        let span = self.interval.max(sim.params.dt);
         let mut load = |u: u64| {
             let i = tp.net.local(u).expect("an owned unit is in the network");
             let phase = tp.state.phase[i];
@@ -357,12 +376,14 @@ impl CoupledStage {
             // (its throats closed, or towards drained units) is water the flow cannot move; its
             // pressure is the one it was left with, which the menisci bound at the unit's own
             // threshold pressure.
+            // So is a unit whose throats, at that pressure, pass less than HELD_FRACTION of its
+            // water over an interval: the flow's pressure there is its void's change over
+            // conductances of 1e-20 m^3/(Pa s), 1e6 to 1e12 Pa (scene #4's test bed, §12.6).
+            let weak = |l: &crate::pore::shape::PcS| cond[i] * l.p_thr * span < HELD_FRACTION * tp.net.units[i].volume;
             let bound = if thr[i].is_finite() {
                 Some(thr[i])
-            } else if held[i] {
-                tp.law[i].as_ref().map(|l| l.p_thr)
             } else {
-                None
+                tp.law[i].as_ref().filter(|l| held[i] || weak(l)).map(|l| l.p_thr)
             };
             if let (UnitPhase::Saturated, Role::Free, Some(b)) = (phase, tp.role[i], bound) {
                 let bounded = p.clamp(tp.p_air - b, tp.p_air);
@@ -375,7 +396,10 @@ impl CoupledStage {
                 Role::Closed => (tp.p_air, false),
                 // A reservoir holds its pressure whatever the grains do.
                 Role::Reservoir(_) => (p, false),
-                Role::Free => (p, phase != UnitPhase::Drained),
+                Role::Free => {
+                    over = over.max(p - tp.p_air);
+                    (p, phase != UnitPhase::Drained)
+                }
             }
         };
         let mut ff = forces::on_cells(
@@ -413,8 +437,10 @@ impl CoupledStage {
         // A unit of several cells is counted once per cell here: the count is of cells.
         let mut c = [capped.0];
         comm.sum_u64_in_place(&mut c);
-        let mut e = [capped.1];
+        let mut e = [capped.1, over];
         comm.max_in_place(&mut e);
+        self.fluid_overpressure = e[1];
+        self.fluid_overpressure_max = self.fluid_overpressure_max.max(e[1]);
         self.fluid_capped_max = (self.fluid_capped_max.0.max(c[0]), self.fluid_capped_max.1.max(e[0]));
         self.fluid_totals = Some(forces::FluidTotals::of(&ff, comm));
         let totals = coupling::sum_at_owners(&ff.grains, &|id| owned.contains_key(&id), comm).map_err(setup)?;
@@ -426,8 +452,9 @@ impl CoupledStage {
         // with -c_f v implicit in the DEM, stable however overdamped the grain (c_f dt / m >> 1,
         // §12.5). The stiffness k_f stays explicit over the interval: it needs the interval below
         // max(c_f, 2 sqrt(m k_f)) / k_f (the overdamped and the inertial limits).
-        // [DEM step against the inertial limit, smallest stable interval, largest c_f / (2 m)]
-        let mut bounds = [0.0f64, -f64::INFINITY, 0.0];
+        // [DEM step against the inertial limit, smallest stable interval, largest c_f / (2 m),
+        // largest |v0| / R]
+        let mut bounds = [0.0f64, -f64::INFINITY, 0.0, 0.0];
         let own: Vec<(u64, [f64; 4])> = (0..g.owned)
             .map(|i| {
                 let f = totals.get(&g.id[i]).copied().unwrap_or([0.0; forces::PER_GRAIN]);
@@ -441,11 +468,20 @@ impl CoupledStage {
                 // velocity at its end carries the contacts' vibrations, which a large c_f would
                 // hold over the whole next interval).
                 let v = self.mean_velocity.get(&g.id[i]).copied().unwrap_or(g.vel[i]);
+                bounds[3] = bounds[3].max(v.norm() / g.radius[i]);
                 (g.id[i], [f[0] + f[3] + c * v.x, f[1] + f[4] + c * v.y, f[2] + f[5] + c * v.z, c])
             })
             .collect();
         comm.max_in_place(&mut bounds);
-        Ok(Pushed { own, dem_step_ratio: bounds[0], stable_interval: -bounds[1], drag_rate: bounds[2] })
+        // What each grain's held force is made of, for the error that names a grain (§12.6).
+        self.fluid_held = (0..g.owned)
+            .map(|i| {
+                let f = totals.get(&g.id[i]).copied().unwrap_or([0.0; forces::PER_GRAIN]);
+                let v = self.mean_velocity.get(&g.id[i]).copied().unwrap_or(g.vel[i]);
+                (g.id[i], [f[0] + f[3], f[1] + f[4], f[2] + f[5], f[7], v.x, v.y, v.z])
+            })
+            .collect();
+        Ok(Pushed { own, dem_step_ratio: bounds[0], stable_interval: -bounds[1], drag_rate: bounds[2], speed: bounds[3] })
     }
 
     /// The fluid forces of [`CoupledStage::fluid_forces_now`] set in the DEM for the interval, and
@@ -546,21 +582,35 @@ impl CoupledStage {
             if out != u64::MAX {
                 let (id, wall) = (out / 8, (out % 8) as usize);
                 // How deep its centre is beyond the wall and how far it moved in the interval, in
-                // its radii (from its owner).
-                let mut seen = [f64::NEG_INFINITY; 2];
+                // its radii, and what it was held with towards the wall: F0 and c_f v0 [N], c_f
+                // [N s/m] (from its owner at the end and at the start; NaN if they differ).
+                let a = wall / 2;
+                let outwards = if wall % 2 == 0 { -1.0 } else { 1.0 };
+                let mut seen = [f64::NEG_INFINITY; 5];
                 if let Some(i) = (0..g.owned).find(|&i| g.id[i] == id) {
-                    let depth = (g.pos[i][wall / 2] - walls.position.0[wall]).abs();
-                    seen = [depth / g.radius[i], start.get(&id).map_or(f64::NAN, |x0| (g.pos[i] - x0).norm() / g.radius[i])];
+                    let depth = (g.pos[i][a] - walls.position.0[wall]).abs();
+                    let h = self.fluid_held.get(&id).copied().unwrap_or([f64::NAN; 7]);
+                    seen = [
+                        depth / g.radius[i],
+                        start.get(&id).map_or(f64::NAN, |x0| (g.pos[i] - x0).norm() / g.radius[i]),
+                        outwards * h[a],
+                        outwards * h[3] * h[4 + a],
+                        h[3],
+                    ];
                 }
                 comm.max_in_place(&mut seen);
                 return Err(setup(format!(
                     "fluid forces: the pore pressures pushed grain {id} through wall {} in one coupling interval \
-                     (its centre {:.2} radii beyond it, after moving {:.2} radii in the interval); \
+                     (its centre {:.2} radii beyond it, after moving {:.2} radii in the interval; held towards the wall with \
+                     the pressures' {:.3e} N and c_f v0 = {:.3e} N, c_f = {:.3e} N s/m); \
                      the pressures lag the grains by one interval (docs/method.md §12.6: such beds need the pressure solved with the grains' motion, \
                      not built; stiffer beads or a shorter DEM step go further)",
                     crate::case::WallSet::key(wall),
                     seen[0],
-                    seen[1]
+                    seen[1],
+                    seen[2],
+                    seen[3],
+                    seen[4]
                 )));
             }
             let mut all = [worst[0]];
@@ -570,12 +620,24 @@ impl CoupledStage {
                 let mut id = [if worst[0] == all[0] { worst[1] } else { -1.0 }];
                 comm.max_in_place(&mut id);
                 let id = id[0] as u64;
+                // What it was held with at the interval's start: |F0| [N], c_f [N s/m], |v0| [m/s]
+                // (from its owner at the end and at the start; NaN if they differ).
+                let mut seen = [f64::NEG_INFINITY; 3];
+                if (0..g.owned).any(|i| g.id[i] == id) {
+                    let h = self.fluid_held.get(&id).copied().unwrap_or([f64::NAN; 7]);
+                    seen = [(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt(), h[3], (h[4] * h[4] + h[5] * h[5] + h[6] * h[6]).sqrt()];
+                }
+                comm.max_in_place(&mut seen);
                 return Err(setup(format!(
-                    "fluid forces: grain {id} moved {:.2} radii in one coupling interval (at most {THROWN}); the pore pressures threw it. \
-                     The pressures lag the grains by one interval: a squeezed unit whose throats have nearly closed answers with 1e6 Pa and more, \
-                     and a grain whose drag estimate fell with those throats feels that squeeze without its drag \
-                     (docs/method.md §12.6: such beds need the pressure solved with the grains' motion, not built; stiffer beads or a shorter DEM step go further)",
-                    all[0]
+                    "fluid forces: grain {id} moved {:.2} radii in one coupling interval of {:.3e} s (at most {THROWN}), held with the pressures' \
+                     {:.3e} N and c_f = {:.3e} N s/m, at {:.3e} m/s over the interval before; beyond the pore geometry and the pressures of the \
+                     interval's start. The pressures lag the grains by one interval (docs/method.md §12.6: such beds need the pressure solved \
+                     with the grains' motion, not built; stiffer beads or a shorter DEM step go further)",
+                    all[0],
+                    self.interval,
+                    seen[0],
+                    seen[1],
+                    seen[2]
                 )));
             }
         }
@@ -874,6 +936,7 @@ impl CoupledStage {
             cell_sink: Vec::new(),
             pending: None,
             mean_velocity: FxHashMap::default(),
+            fluid_held: FxHashMap::default(),
             absorbed_by_grains: self.absorbed_by_grains.clone(),
             end_reason: self.end_reason.clone(),
             ..*self
@@ -969,6 +1032,7 @@ impl CoupledStage {
             ("grain_water_balance_error", Cell::F64(self.grain_balance_max)),
             ("retriangulations", Cell::U64(self.retriangulations)),
             ("overlap_excess_relative", Cell::F64(overlap_excess_relative(flow))),
+            ("fluid_overpressure", Cell::F64(self.fluid_overpressure)),
         ];
         io.file.append_row(SERIES, &row, comm)?;
         Ok(())
@@ -1012,6 +1076,7 @@ impl CoupledStage {
             s.set("fluid_pressure_held_excess_max_pa", self.fluid_capped_max.1);
             s.set("fluid_dem_step_shortened_intervals", self.fluid_shortened_intervals);
             s.set("fluid_dem_step_min_s", self.fluid_dem_step_min.min(self.dem_step));
+            s.set("fluid_overpressure_max_pa", self.fluid_overpressure_max);
         }
     }
 }
@@ -1044,6 +1109,8 @@ struct Pushed {
     stable_interval: f64,
     /// The largest c_f / (2 m) \[1/s\].
     drag_rate: f64,
+    /// The largest |v0| / R of a grain \[1/s\].
+    speed: f64,
 }
 
 /// The fluid-force figures of `summary.json` (issue 14), with this rank's wall time spent on them
