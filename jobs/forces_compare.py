@@ -17,7 +17,7 @@ import sys
 import h5py
 import numpy as np
 
-RATIOS = [0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+RATIOS = [0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]
 FIGURES = [  # (dataset, label, scale to the printed unit, format)
     ("bed_height", "bed height [mm]", 1e3, "{:.3f}"),
     ("porosity", "porosity", 1.0, "{:.3f}"),

@@ -202,6 +202,40 @@ fn a_bed_that_rebuilds_keeps_its_grains_and_soft_beads_run_on_a_halved_dem_step(
     assert!(get("fluid_displacement_ratio_max") < 1.0, "{s}");
 }
 
+#[test]
+fn a_run_with_the_forces_restarts_from_its_checkpoint_exactly() {
+    // The forces come from the state at each interval's start; the drag's anchor (the grains'
+    // mean velocities) is cleared at each scheduled checkpoint, and the checkpoint keeps the last
+    // interval's length (the held-unit rule's, docs/method.md §12.5): the restart continues the
+    // straight run bit for bit.
+    let dir = tempfile::tempdir().unwrap();
+    let base = forces_bed(dir.path(), 8e-4);
+    let text = std::fs::read_to_string(&base).unwrap() + "[checkpoint]\nsim_interval = 0.0003\nwall_interval_s = 0.0\n";
+    let full = dir.path().join("full.toml");
+    std::fs::write(&full, &text).unwrap();
+    let half = dir.path().join("half.toml");
+    std::fs::write(&half, text.replace("end_time = 0.0008", "end_time = 0.0005")).unwrap();
+    assert!(text.contains("end_time = 0.0008"), "{text}");
+    let straight = dir.path().join("straight");
+    coupled_bed::run(&full, &straight);
+    let part = dir.path().join("part");
+    coupled_bed::run(&half, &part);
+    let ckpt = part.join("checkpoint.h5");
+    let (ok, _, err) = common::run_bin(&[full.to_str().unwrap(), "--out", part.to_str().unwrap(), "--restart", ckpt.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let (s0, s1) = (coupled_bed::summary(&straight), coupled_bed::summary(&part));
+    coupled_bed::check_balances(&s1);
+    assert!(s1["restarted_from"].is_string());
+    assert_eq!(s1["fluid_forces"], true);
+    for k in ["final_absorption_ratio", "final_saturation", "bed_height_final_m", "retriangulations", "coupled_intervals", "flow_steps", "fluid_force_on_grains_n"] {
+        assert_eq!(s0[k], s1[k], "{k} after the restart");
+    }
+    let (h0, h1) = (straight.join("bed.h5"), part.join("bed.h5"));
+    for name in ["time", "absorption_ratio", "saturation", "bed_height", "fluid_overpressure"] {
+        assert_eq!(coupled_bed::series(&h0, name), coupled_bed::series(&h1, name), "coupled_series/{name}");
+    }
+}
+
 /// `cases/table1/NAME.toml` on a 400-grain dry packing of the protocol of `cases/dry-packing.toml`,
 /// as `YOUNG=1e6 jobs/table1.sh` makes them (the box scaled to the count, the plate's mass and
 /// load to its section), with beads of 1 MPa in the packing and the scene (a packing made at 10 kPa

@@ -219,6 +219,22 @@ impl DemPipeline {
         self.external_swap = true;
     }
 
+    /// Takes the external forces out of the stored forces of the owned grains and forgets them.
+    /// Before a checkpoint that a restart is to continue bit for bit: a restart starts from the
+    /// checkpoint's forces with no external ones, so the run does too, and the next
+    /// [`Self::set_external_forces`] adds the new ones alike in both.
+    pub fn drop_external(&mut self, g: &mut Grains) {
+        if self.external_owned.len() == g.owned {
+            for (f, e) in g.force[..g.owned].iter_mut().zip(&self.external_owned) {
+                *f -= e.force;
+            }
+        }
+        self.external_owned.clear();
+        self.external_drag.clear();
+        self.external = None;
+        self.external_swap = false;
+    }
+
     /// The new external forces in place of the old in the stored forces of the owned grains, so
     /// that the step's first half kick uses the new force with the new drag.
     fn swap_external(&mut self, g: &mut Grains) -> Result<(), DemError> {

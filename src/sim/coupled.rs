@@ -952,6 +952,8 @@ impl CoupledStage {
         let r = &self.remap;
         b.scalars.extend([
             ("coupled_rate_bound".into(), self.rate_bound),
+            // The last interval's length: the fluid forces' held-unit rule takes it (§12.5).
+            ("coupled_interval".into(), self.interval),
             ("coupled_intervals".into(), self.intervals as f64),
             ("coupled_retriangulations".into(), self.retriangulations as f64),
             ("coupled_remap_matched_cells".into(), r.matched_cells as f64),
@@ -977,6 +979,8 @@ impl CoupledStage {
             self.absorbed_by_grains = b.sum("coupled_absorbed_by_grains").ok_or("checkpoint flow block without `coupled_absorbed_by_grains`")?;
         }
         self.rate_bound = sc("coupled_rate_bound")?;
+        // Checkpoints before the fluid forces' held-unit rule lack it: 0 (one DEM step).
+        self.interval = b.scalar("coupled_interval").unwrap_or(0.0);
         self.intervals = sc("coupled_intervals")? as u64;
         self.retriangulations = sc("coupled_retriangulations")? as u64;
         self.remap = RemapReport {

@@ -651,6 +651,7 @@ impl Simulation {
                             if flow::FlowStage::stop_asked(io, comm) {
                                 // Stopped by a signal: the state to a checkpoint, on the
                                 // triangulation a restart builds.
+                                self.pipeline.drop_external(&mut self.grains);
                                 let b = c.checkpoint_block(self, g, f, true, comm)?;
                                 self.write_checkpoint(&io.checkpoint, &io.file, Some(&b), comm)?;
                                 ctx.end = Some(EndReason::Interrupted);

@@ -341,7 +341,7 @@ impl CheckpointStage {
     /// the flow's state if the run has a flow stage, and the coupled step's if it has one.
     pub fn run(
         &mut self,
-        sim: &Simulation,
+        sim: &mut Simulation,
         flow: Option<&mut FlowStage>,
         coupled: Option<(&mut super::coupled::CoupledStage, &super::growth::GrowthStage)>,
         ctx: &StepCtx,
@@ -358,6 +358,12 @@ impl CheckpointStage {
         // depend on the machine's speed; a restart from it agrees to the solver's tolerance. A
         // coupled run's checkpoint holds its state on the triangulation a restart builds (the
         // run moves onto it at a scheduled checkpoint, see `CoupledStage::checkpoint_block`).
+        if scheduled {
+            // The fluid forces held over the last interval out of the stored forces: a restart
+            // has none (the next interval sets new ones in both).
+            sim.pipeline.drop_external(&mut sim.grains);
+        }
+        let sim = &*sim;
         let block = match (flow, coupled) {
             (Some(f), Some((c, g))) => Some(c.checkpoint_block(sim, g, f, scheduled, comm)?),
             (Some(f), None) => {
