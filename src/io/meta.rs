@@ -91,6 +91,7 @@ pub fn describe(group: &str, name: &str) -> Option<Meta> {
         "grain_water_balance_error" => m("-", "largest relative error between grain volume growth and water absorbed"),
         "retriangulations" => m("count", "rebuilds of the triangulation and pore units so far"),
         "overlap_excess_relative" => m("-", "largest grain overlap / grain radius"),
+        "fluid_overpressure" => m("Pa", "largest water pressure above the air's that the grains felt at the interval's start (0 without fluid forces)"),
         // The pore-unit assembly of the first build.
         "unit_position" => m("m", "pore-unit position x, y, z (columns): power centre of its representative cell"),
         "unit_volume" => m("m^3", "pore-unit void volume"),
